@@ -1,0 +1,1 @@
+"""The Predictive Safety Model (Tafrishi, Ravankar, Hirata). Pure computation: no MuJoCo import."""

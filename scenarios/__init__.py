@@ -1,0 +1,1 @@
+"""Command lines: run, generate, benchmark, sweep."""

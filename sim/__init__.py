@@ -1,0 +1,1 @@
+"""Simulation: world, motions, perturbations, the simulated BNO055 and the gymnasium adapter."""
