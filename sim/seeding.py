@@ -33,7 +33,7 @@ def trial_seed_sequence(
 
 
 def stream(seq: np.random.SeedSequence, name: str) -> np.random.Generator:
-    """An independent ``Generator`` for the named consumer (``"motion"``, ``"sensor"``, ...) of ``seq``.
+    """An independent ``Generator`` for the named consumer (``"motion"``, ``"sensor"``) of ``seq``.
 
     The same (sequence, name) always gives the same generator state.
     """
