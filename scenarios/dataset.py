@@ -1,0 +1,166 @@
+"""A dataset on disk: a folder of Parquet trial files, made atomically and resumably.
+
+Layout::
+
+    DIR/
+      dataset.json     the request that makes this dataset (written first; marks the folder)
+      trials/*.parquet one file per trial, each written to a temporary name and renamed, so a
+                       file that exists is complete
+      manifest.json    written last, atomically: config, seeds, and every file with its row count
+                       and SHA-256. Without it a folder is an unfinished dataset.
+
+Running the same request again on an unfinished folder continues it: finished trial files are kept
+(and hashed again for the manifest), temporary leftovers of an interrupted write are removed.
+The manifest holds no time stamps or host names, so the same request gives a byte-identical
+manifest whichever executor made it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+
+REQUEST_FILE = "dataset.json"
+MANIFEST_FILE = "manifest.json"
+TRIALS_DIR = "trials"
+MANIFEST_VERSION = 1
+
+
+class DatasetError(ValueError):
+    """A folder cannot be used, or read, as a dataset."""
+
+
+def _dumps(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode("utf-8")
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that ``path`` is either absent or complete."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{path.name}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def sha256_of(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def open_dataset_dir(out: Path, request: dict) -> set[str]:
+    """Make ``out`` ready for ``request`` and return the names of trial files already finished.
+
+    Raises:
+        DatasetError: ``out`` is a file, a non-empty folder that is not a dataset, or a dataset
+            made with a different request.
+    """
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"--out {out}: exists and is not a folder")
+    req_path = out / REQUEST_FILE
+    if out.is_dir() and any(out.iterdir()) and not req_path.exists():
+        raise DatasetError(
+            f"--out {out}: the folder is not empty and holds no {REQUEST_FILE}; "
+            "choose a new or empty folder"
+        )
+    if req_path.exists():
+        try:
+            existing = json.loads(req_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DatasetError(f"--out {out}: {REQUEST_FILE} is corrupt ({exc})") from exc
+        wanted = json.loads(_dumps(request))
+        if existing != wanted:
+            changed = sorted(
+                k for k in set(existing) | set(wanted) if existing.get(k) != wanted.get(k)
+            )
+            raise DatasetError(
+                f"--out {out}: holds a dataset made with other arguments "
+                f"(differing: {', '.join(changed)}); use another --out or the same arguments"
+            )
+    else:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise DatasetError(f"--out {out}: cannot create the folder ({exc.strerror})") from exc
+        atomic_write_bytes(req_path, _dumps(request))
+    trials = out / TRIALS_DIR
+    trials.mkdir(exist_ok=True)
+    for leftover in trials.glob(".tmp-*"):
+        leftover.unlink()
+    return {p.name for p in trials.glob("*.parquet")}
+
+
+def trial_path(out: Path, name: str) -> Path:
+    """Where the trial file ``name`` lives in the dataset ``out``."""
+    return out / TRIALS_DIR / name
+
+
+def write_manifest(out: Path, request: dict, trials: list[dict]) -> dict:
+    """Hash every trial file named in ``trials`` and write ``manifest.json`` last, atomically.
+
+    Args:
+        trials: one dict per trial with at least ``file`` (name in ``trials/``); other keys
+            (participant, speed, seed key, perturbations) are copied into the manifest.
+    """
+    entries = []
+    for entry in sorted(trials, key=lambda e: e["file"]):
+        path = trial_path(out, entry["file"])
+        entries.append(
+            {**entry, "rows": pq.read_metadata(path).num_rows, "sha256": sha256_of(path)}
+        )
+    manifest = {"manifest_version": MANIFEST_VERSION, "request": request, "files": entries}
+    atomic_write_bytes(out / MANIFEST_FILE, _dumps(manifest))
+    return json.loads(_dumps(manifest))
+
+
+def check_dataset(out: Path) -> dict:
+    """Verify a finished dataset against its manifest; return the manifest.
+
+    Raises:
+        DatasetError: with every problem found (missing manifest, missing or extra files,
+            wrong row counts or hashes).
+    """
+    path = out / MANIFEST_FILE
+    if not path.exists():
+        raise DatasetError(f"{out}: no {MANIFEST_FILE}; the dataset is unfinished or not one")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{path}: corrupt JSON ({exc})") from exc
+    if manifest.get("manifest_version") != MANIFEST_VERSION:
+        raise DatasetError(
+            f"{path}: manifest_version {manifest.get('manifest_version')!r}, "
+            f"this version reads {MANIFEST_VERSION}"
+        )
+    problems = []
+    listed = {e["file"] for e in manifest["files"]}
+    present = {p.name for p in (out / TRIALS_DIR).glob("*.parquet")}
+    problems += [f"missing file {name}" for name in sorted(listed - present)]
+    problems += [f"file not in the manifest: {name}" for name in sorted(present - listed)]
+    for e in manifest["files"]:
+        p = trial_path(out, e["file"])
+        if not p.exists():
+            continue
+        if sha256_of(p) != e["sha256"]:
+            problems.append(f"{e['file']}: SHA-256 differs from the manifest")
+        elif pq.read_metadata(p).num_rows != e["rows"]:
+            problems.append(f"{e['file']}: row count differs from the manifest")
+    if problems:
+        raise DatasetError(f"{out}: " + "; ".join(problems))
+    return manifest

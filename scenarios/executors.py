@@ -1,0 +1,121 @@
+"""Running one function over many trials: in this process, a local process pool, or a Dask cluster.
+
+Every executor gives the same results, because each task carries everything it needs (its own
+seed key included) and results are returned in the order of the tasks, whatever order the
+workers finish in. ``on_result`` is called in the main process as each task completes, so a caller
+can write results as they arrive (and a run that is killed keeps everything finished so far).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from tqdm import tqdm
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class SchedulerUnreachable(RuntimeError):
+    """The Dask scheduler named by ``--scheduler`` could not be reached."""
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """Where tasks run.
+
+    Attributes:
+        workers: local worker processes (1: run in this process). Ignored with ``scheduler``.
+        scheduler: address of a Dask scheduler (``tcp://host:8786``), or None for local work.
+        connect_timeout_s: s, how long to wait for the scheduler before giving up.
+    """
+
+    workers: int = 1
+    scheduler: str | None = None
+    connect_timeout_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise ValueError(f"--workers must be a positive integer, got {self.workers}")
+        if self.connect_timeout_s <= 0:
+            raise ValueError("connect_timeout_s must be positive")
+
+
+def run_tasks(
+    fn: Callable[[T], R],
+    tasks: Sequence[T],
+    *,
+    executor: ExecutorConfig,
+    on_result: Callable[[int, R], None] | None = None,
+    progress: str | None = None,
+) -> list[R]:
+    """``[fn(task) for task in tasks]``, on the configured executor, results in task order.
+
+    Args:
+        fn: a picklable module-level function.
+        tasks: picklable task descriptions.
+        executor: where to run.
+        on_result: called as ``on_result(index, result)`` in this process as each task finishes.
+        progress: label of the progress bar (None: no bar).
+    """
+    results: list[Any] = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc=progress, unit="trial", disable=progress is None)
+
+    def _done(i: int, r: R) -> None:
+        results[i] = r
+        if on_result is not None:
+            on_result(i, r)
+        bar.update(1)
+
+    try:
+        if not tasks:
+            return []
+        if executor.scheduler is not None:
+            _run_dask(fn, tasks, executor, _done)
+        elif executor.workers == 1 or len(tasks) == 1:
+            for i, task in enumerate(tasks):
+                _done(i, fn(task))
+        else:
+            _run_pool(fn, tasks, executor.workers, _done)
+    finally:
+        bar.close()
+    return results
+
+
+def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
+    # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on every OS.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx) as pool:
+        pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in sorted(finished, key=pending.__getitem__):
+                done(pending.pop(fut), fut.result())
+
+
+def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise SchedulerUnreachable(
+            "--scheduler needs dask.distributed: pip install 'psm-testbed[cluster]'"
+        ) from exc
+    try:
+        client = Client(executor.scheduler, timeout=f"{executor.connect_timeout_s}s")
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerUnreachable(
+            f"--scheduler {executor.scheduler}: no Dask scheduler answered within "
+            f"{executor.connect_timeout_s:g} s ({exc})"
+        ) from exc
+    try:
+        futures = client.map(fn, list(tasks), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            done(index[fut.key], fut.result())
+    finally:
+        client.close()
+
