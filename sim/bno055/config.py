@@ -115,6 +115,9 @@ class AccelerometerConfig:
     range_g: float = 4.0
     errors: InertialErrors = field(default_factory=lambda: InertialErrors(noise_density=0.0))
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         _one_of(self, "accelerometer", "range_g", ACC_RANGES_G)
         self.errors.validate("accelerometer.errors")
@@ -138,6 +141,9 @@ class GyroscopeConfig:
     range_dps: float = 2000.0
     errors: InertialErrors = field(default_factory=lambda: InertialErrors(noise_density=0.0))
     g_sensitivity_sd: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.validate()
 
     def validate(self) -> None:
         _one_of(self, "gyroscope", "range_dps", GYR_RANGES_DPS)
@@ -169,6 +175,9 @@ class MagnetometerConfig:
     hard_iron_sd_ut: float = 0.0
     soft_iron_sd: float = 0.0
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         _non_negative(self, "magnetometer", "noise_sd_ut", "hard_iron_sd_ut", "soft_iron_sd")
         for name in ("range_xy_ut", "range_z_ut"):
@@ -192,6 +201,9 @@ class MountingConfig:
 
     misalignment_sd: float = 0.0
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         _non_negative(self, "mounting", "misalignment_sd")
 
@@ -212,6 +224,9 @@ class ClockConfig:
     imu_rate_hz: float = 100.0
     mag_rate_hz: float = 20.0
     rate_error_sd: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.validate()
 
     def validate(self) -> None:
         _one_of(self, "clock", "imu_rate_hz", IMU_RATES_HZ)
@@ -248,6 +263,9 @@ class LinkConfig:
     drop_rate: float = 0.0
     mean_burst_length: float = 1.0
     min_spacing_s: float = 1e-4
+
+    def __post_init__(self) -> None:
+        self.validate()
 
     def validate(self) -> None:
         _one_of(self, "link", "mode", LINK_MODES)
@@ -340,6 +358,9 @@ class MagneticEnvironmentConfig:
     declination_deg: float = -8.53
     iron: tuple[IronDipole, ...] = ()
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         _check(-90 <= self.latitude_deg <= 90, "magnetic.latitude_deg", "must be in [-90, 90]")
         _check(
@@ -377,6 +398,9 @@ class TemperatureConfig:
     time_constant_s: float = 600.0
     reference_c: float = 25.0
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         _check(self.time_constant_s > 0, "temperature.time_constant_s", "must be > 0 s")
         for name in ("start_c", "end_c", "reference_c"):
@@ -403,6 +427,9 @@ class OutputConfig:
     quantise: bool = True
     acc_unit: Literal["m/s^2", "mg"] = "m/s^2"
     gyr_unit: Literal["dps", "rps"] = "dps"
+
+    def __post_init__(self) -> None:
+        self.validate()
 
     def validate(self) -> None:
         _one_of(self, "output", "acc_unit", ACC_UNITS)
