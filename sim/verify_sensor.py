@@ -1,0 +1,386 @@
+"""Verify the simulated BNO055 against its configuration: ``python -m sim.verify_sensor``.
+
+Simulates a long static recording (default one hour of device time) and many seeded devices, and
+prints, next to the configured values: the Allan deviation at tau = 1 s (velocity / angle random
+walk), the bias-instability floor (against the floor the configured noise processes predict), the
+turn-on bias spread over the devices, the measured LSB, the saturation level, the achieved output
+rates and the link's drop rate. Writes the Allan-deviation plot (PNG).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import allantools
+import numpy as np
+from tqdm import tqdm
+
+from sim.bno055 import PRESET_NAMES, LinkConfig, SensorConfig, preset, register_lsb, simulate
+from sim.bno055.config import DEG, STANDARD_GRAVITY, InertialErrors
+from sim.bno055.synthetic import static_truth
+from sim.seeding import stream, trial_seed_sequence
+from sim.truth import ImuTruth
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the verification table: the configured figure, what the configuration predicts
+    the measurement should give (e.g. noise plus quantisation), and what was measured."""
+
+    quantity: str
+    configured: float
+    expected: float
+    measured: float
+    unit: str
+
+
+def _rng(seed: int, label: str, index: int = 0) -> np.random.Generator:
+    seq = trial_seed_sequence(seed, participant="verify_sensor", speed=label, trial=index)
+    return stream(seq, "sensor")
+
+
+def predicted_adev(
+    taus: np.ndarray, errors: InertialErrors, *, rate_hz: float, lsb: float | None
+) -> np.ndarray:
+    """Allan deviation the configured processes predict (independent terms add in variance).
+
+    White noise of per-sample variance s² (noise plus quantisation LSB²/12): s² / (rate tau);
+    first-order Gauss-Markov of sd q and time T: q² (T/tau)² (2 tau/T - 3 + 4 e^-tau/T -
+    e^-2tau/T); random walk of density K: K² tau / 3 (IEEE Std 952).
+    """
+    white = errors.noise_density**2 * rate_hz + (lsb**2 / 12.0 if lsb else 0.0)
+    avar = white / (rate_hz * taus)
+    if errors.bias_drift_sd > 0:
+        x = taus / errors.bias_drift_time_s
+        avar = avar + errors.bias_drift_sd**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
+    avar = avar + errors.bias_random_walk**2 * taus / 3.0
+    return np.sqrt(avar)
+
+
+def allan_analysis(
+    config: SensorConfig, *, duration_s: float, seed: int
+) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, float]]:
+    """Overlapping Allan deviation (allantools.oadev) of each accelerometer and gyroscope axis on a
+    static recording, streamed without loss so that samples are uniform at the device rate.
+
+    Returns ({"acc"|"gyr": {"taus", "adev" (T, 3), "model" (T,)}},
+    {"device_rate": Hz, "mag_rate": magnetometer updates per second}).
+    """
+    streamed = dataclasses.replace(config, link=LinkConfig())
+    samples = simulate(static_truth(duration_s, rate_hz=200.0), streamed, _rng(seed, "allan"))
+    rate = samples.device_rate_hz
+    lsb = register_lsb(config.output)
+    taus = np.logspace(np.log10(1.0 / rate), np.log10(duration_s / 5.0), 60)
+    out = {}
+    for name, errors, lsb_si in (
+        ("acc", config.accelerometer.errors, 1.0 / lsb.acc),
+        ("gyr", config.gyroscope.errors, 1.0 / lsb.gyr),
+    ):
+        signal = getattr(samples, name)
+        columns = []
+        for axis in range(3):
+            t_used, adev, _, _ = allantools.oadev(
+                signal[:, axis], rate=rate, data_type="freq", taus=taus
+            )
+            columns.append(adev)
+        model = predicted_adev(
+            t_used, errors, rate_hz=rate, lsb=lsb_si if config.output.quantise else None
+        )
+        out[name] = {"taus": t_used, "adev": np.stack(columns, axis=1), "model": model}
+    mag_updates = np.count_nonzero(np.any(np.diff(samples.mag, axis=0) != 0, axis=1))
+    span = float(samples.t[-1] - samples.t[0])
+    return out, {"device_rate": rate, "mag_rate": mag_updates / span}
+
+
+def turn_on_spread(config: SensorConfig, *, devices: int, seed: int) -> dict[str, float]:
+    """Spread (rms over devices and axes) of the static offset of ``devices`` seeded devices, with
+    the other per-device terms (mounting, scale, cross-axis, g-sensitivity) off so that the offset
+    is the turn-on bias alone."""
+
+    def no_matrix(errors: InertialErrors) -> InertialErrors:
+        return dataclasses.replace(errors, scale_error_sd=0.0, cross_axis_sd=0.0)
+
+    isolated = dataclasses.replace(
+        config,
+        mounting=dataclasses.replace(config.mounting, misalignment_sd=0.0),
+        accelerometer=dataclasses.replace(
+            config.accelerometer, errors=no_matrix(config.accelerometer.errors)
+        ),
+        gyroscope=dataclasses.replace(
+            config.gyroscope, errors=no_matrix(config.gyroscope.errors), g_sensitivity_sd=0.0
+        ),
+        link=LinkConfig(),
+    )
+    truth = static_truth(2.0, rate_hz=200.0)
+    acc_offsets, gyr_offsets = [], []
+    for i in tqdm(range(devices), desc="devices", leave=False):
+        s = simulate(truth, isolated, _rng(seed, "turn_on", i))
+        acc_offsets.append(s.acc.mean(axis=0) - truth.acc[0])
+        gyr_offsets.append(s.gyr.mean(axis=0))
+    return {
+        "acc": float(np.sqrt(np.mean(np.square(acc_offsets)))),
+        "gyr": float(np.sqrt(np.mean(np.square(gyr_offsets)))),
+    }
+
+
+def saturation_and_lsb(config: SensorConfig, *, seed: int) -> dict[str, float]:
+    """Largest output under a stimulus far beyond range, and the finest step between distinct
+    output values (the LSB), for accelerometer (m/s²), gyroscope (rad/s) and magnetometer (µT)."""
+    n = 2000
+    acc_range = config.accelerometer.range_g * STANDARD_GRAVITY
+    gyr_range = config.gyroscope.range_dps * DEG
+    over = ImuTruth(
+        t=np.arange(n) / 200.0,
+        quat_ws=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+        gyr=np.tile([2.0 * gyr_range, 0.0, 0.0], (n, 1)),
+        acc=np.tile([2.0 * acc_range, 0.0, 9.81], (n, 1)),
+        pos_w=np.zeros((n, 3)),
+    )
+    s_over = simulate(over, config, _rng(seed, "saturation"))
+    s_rest = simulate(static_truth(60.0), config, _rng(seed, "lsb"))
+
+    def finest_step(values: np.ndarray) -> float:
+        steps = [np.diff(np.unique(values[:, axis])) for axis in range(3)]
+        return float(min(step.min() for step in steps if step.size))
+
+    return {
+        "acc_sat": float(np.abs(s_over.acc[:, 0]).max()),
+        "gyr_sat": float(np.abs(s_over.gyr[:, 0]).max()),
+        "acc_lsb": finest_step(s_rest.acc),
+        "gyr_lsb": finest_step(s_rest.gyr),
+        "mag_lsb": finest_step(s_rest.mag),
+    }
+
+
+def link_analysis(config: SensorConfig, *, duration_s: float, seed: int) -> dict[str, float]:
+    """Achieved rates and losses of the configured link on a static recording."""
+    s = simulate(static_truth(duration_s, rate_hz=200.0), config, _rng(seed, "link"))
+    gaps = np.diff(s.t)
+    return {
+        "device_rate": s.device_rate_hz,
+        "host_rate": len(s) / duration_s,
+        "sent_rate": s.packets_sent / duration_s,
+        "drop_rate": 1.0 - len(s) / s.packets_sent,
+        "max_gap": float(gaps.max()),
+        "min_gap": float(gaps.min()),
+    }
+
+
+def expected_sent_rate(link: LinkConfig, device_rate: float) -> float:
+    """Mean packet rate the link configuration implies, Hz."""
+    if link.mode == "stream":
+        return device_rate
+    return 1.0 / (0.5 * (1.0 / link.poll_rate_min_hz + 1.0 / link.poll_rate_max_hz))
+
+
+def verification_rows(
+    config: SensorConfig, *, duration_s: float, devices: int, seed: int
+) -> tuple[list[Row], dict[str, dict[str, np.ndarray]]]:
+    """The verification table and the Allan curves."""
+    allan, streamed = allan_analysis(config, duration_s=duration_s, seed=seed)
+    lsb = register_lsb(config.output)
+    rows: list[Row] = []
+
+    def add(quantity, configured, measured, unit, expected=None):
+        rows.append(
+            Row(quantity, configured, configured if expected is None else expected, measured, unit)
+        )
+
+    mg = 1e-3 * STANDARD_GRAVITY
+    for name, label, errors, unit, scale, floor_unit, floor_scale in (
+        (
+            "acc",
+            "accelerometer",
+            config.accelerometer.errors,
+            "µg/√Hz",
+            1e6 / STANDARD_GRAVITY,
+            "µg",
+            1e6 / STANDARD_GRAVITY,
+        ),
+        ("gyr", "gyroscope", config.gyroscope.errors, "dps/√Hz", 1.0 / DEG, "dps/h", 3600.0 / DEG),
+    ):
+        taus, adev, model = allan[name]["taus"], allan[name]["adev"], allan[name]["model"]
+        log_taus = np.log(taus)
+        at_1s = np.mean([np.exp(np.interp(0.0, log_taus, np.log(adev[:, a]))) for a in range(3)])
+        model_1s = float(np.exp(np.interp(0.0, log_taus, np.log(model))))
+        add(
+            f"{label} ADEV(1 s) = noise density",
+            errors.noise_density * scale,
+            float(at_1s) * scale,
+            unit,
+            expected=model_1s * scale,
+        )
+        add(
+            f"{label} ADEV floor (bias instability)",
+            float("nan"),
+            float(adev.min(axis=0).mean()) * floor_scale,
+            floor_unit,
+            expected=float(model.min()) * floor_scale,
+        )
+    spread = turn_on_spread(config, devices=devices, seed=seed)
+    add(
+        f"accelerometer turn-on bias spread ({devices} devices)",
+        config.accelerometer.errors.turn_on_bias_sd / mg,
+        spread["acc"] / mg,
+        "mg rms",
+    )
+    add(
+        f"gyroscope turn-on bias spread ({devices} devices)",
+        config.gyroscope.errors.turn_on_bias_sd / DEG,
+        spread["gyr"] / DEG,
+        "dps rms",
+    )
+    sat = saturation_and_lsb(config, seed=seed)
+    acc_range = config.accelerometer.range_g * STANDARD_GRAVITY
+    add("accelerometer LSB", 1.0 / lsb.acc, sat["acc_lsb"], "m/s²")
+    add("gyroscope LSB", 1.0 / lsb.gyr / DEG, sat["gyr_lsb"] / DEG, "dps")
+    add("magnetometer LSB", 1.0 / lsb.mag, sat["mag_lsb"], "µT")
+    add(
+        "accelerometer saturation (range, on the LSB grid)",
+        acc_range,
+        sat["acc_sat"],
+        "m/s²",
+        expected=np.rint(acc_range * lsb.acc) / lsb.acc,
+    )
+    add("gyroscope saturation", config.gyroscope.range_dps, sat["gyr_sat"] / DEG, "dps")
+    device_rate = streamed["device_rate"]
+    add(
+        "device acc/gyr rate (this device's clock)",
+        config.clock.imu_rate_hz,
+        device_rate,
+        "Hz",
+        expected=device_rate,
+    )
+    add(
+        "magnetometer update rate",
+        config.clock.mag_rate_hz,
+        streamed["mag_rate"],
+        "Hz",
+        expected=config.clock.mag_rate_hz * device_rate / config.clock.imu_rate_hz,
+    )
+    link = link_analysis(config, duration_s=duration_s, seed=seed)
+    sent = expected_sent_rate(config.link, link["device_rate"])
+    add(f"link packets sent ({config.link.mode})", sent, link["sent_rate"], "Hz")
+    add("host receive rate", sent * (1 - config.link.drop_rate), link["host_rate"], "Hz")
+    add("drop rate", config.link.drop_rate, link["drop_rate"], "fraction")
+    add("longest gap between receipts", float("nan"), link["max_gap"], "s", expected=float("nan"))
+    return rows, allan
+
+
+def format_table(rows: list[Row]) -> str:
+    """The table as fixed-width text ("-" where a column does not apply)."""
+    width = max(len(r.quantity) for r in rows)
+
+    def cell(value: float) -> str:
+        return f"{'-':>12}" if np.isnan(value) else f"{value:>12.5g}"
+
+    header = f"{'quantity':<{width}}  {'configured':>12}  {'expected':>12}  {'measured':>12}  unit"
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lines.append(
+            f"{r.quantity:<{width}}  {cell(r.configured)}  {cell(r.expected)}  "
+            f"{cell(r.measured)}  {r.unit}"
+        )
+    return "\n".join(lines)
+
+
+def write_allan_plot(
+    allan: dict[str, dict[str, np.ndarray]], config: SensorConfig, path: Path, *, title: str
+) -> Path:
+    """Allan deviation of each axis with the model curve and the configured noise density;
+    written to a temporary file and renamed, so a failed run leaves no half-written PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    panels = (
+        ("acc", "accelerometer", "µg", 1e6 / STANDARD_GRAVITY, config.accelerometer.errors),
+        ("gyr", "gyroscope", "deg/h", 3600.0 / DEG, config.gyroscope.errors),
+    )
+    for ax, (name, label, unit, scale, errors) in zip(axes, panels, strict=True):
+        taus, adev, model = allan[name]["taus"], allan[name]["adev"], allan[name]["model"]
+        for axis, letter in enumerate("xyz"):
+            ax.loglog(taus, adev[:, axis] * scale, lw=1.2, label=f"{letter} (simulated)")
+        ax.loglog(taus, model * scale, "k--", lw=1.0, label="model of the configuration")
+        ax.loglog(1.0, errors.noise_density * scale, "ko", ms=6, label="configured noise density")
+        ax.set_xlabel("averaging time tau [s]")
+        ax.set_ylabel(f"Allan deviation [{unit}]")
+        ax.set_title(label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m sim.verify_sensor", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--preset",
+        choices=PRESET_NAMES,
+        default="bno055",
+        help="sensor preset to verify (default: bno055)",
+    )
+    parser.add_argument(
+        "--duration-s",
+        type=float,
+        default=3600.0,
+        help="static recording length in s of device time (default: 3600)",
+    )
+    parser.add_argument(
+        "--devices",
+        type=int,
+        default=200,
+        help="seeded devices for the turn-on bias spread (default: 200)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/verify_sensor"),
+        help="folder for the Allan-deviation plot (default: out/verify_sensor)",
+    )
+    args = parser.parse_args(argv)
+    if args.duration_s < 20.0:
+        parser.error(f"--duration-s must be >= 20 s, got {args.duration_s}")
+    if args.devices < 2:
+        parser.error(f"--devices must be >= 2, got {args.devices}")
+    config = preset(args.preset)
+    rows, allan = verification_rows(
+        config, duration_s=args.duration_s, devices=args.devices, seed=args.seed
+    )
+    print(
+        f"Simulated BNO055, preset {args.preset!r}: {args.duration_s:g} s static, seed {args.seed}"
+    )
+    print(format_table(rows))
+    png = write_allan_plot(
+        allan,
+        config,
+        args.out / f"allan_{args.preset}.png",
+        title=f"BNO055 preset '{args.preset}', {args.duration_s:g} s static",
+    )
+    print(f"Allan-deviation plot: {png}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
