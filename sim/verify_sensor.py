@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import allantools
 import numpy as np
 from tqdm import tqdm
 
+from scenarios.sensor_figures import plot_allan_deviation
 from sim.bno055 import PRESET_NAMES, LinkConfig, SensorConfig, preset, register_lsb, simulate
 from sim.bno055.config import DEG, STANDARD_GRAVITY, InertialErrors
 from sim.bno055.synthetic import static_truth
@@ -72,7 +71,7 @@ def allan_analysis(
     {"device_rate": Hz, "mag_rate": magnetometer updates per second}).
     """
     streamed = dataclasses.replace(config, link=LinkConfig())
-    samples = simulate(static_truth(duration_s, rate_hz=200.0), streamed, _rng(seed, "allan"))
+    samples = simulate(static_truth(duration_s, rate_hz=200.0), streamed, _rng(seed, "device"))
     rate = samples.device_rate_hz
     lsb = register_lsb(config.output)
     taus = np.logspace(np.log10(1.0 / rate), np.log10(duration_s / 5.0), 60)
@@ -159,7 +158,7 @@ def saturation_and_lsb(config: SensorConfig, *, seed: int) -> dict[str, float]:
 
 def link_analysis(config: SensorConfig, *, duration_s: float, seed: int) -> dict[str, float]:
     """Achieved rates and losses of the configured link on a static recording."""
-    s = simulate(static_truth(duration_s, rate_hz=200.0), config, _rng(seed, "link"))
+    s = simulate(static_truth(duration_s, rate_hz=200.0), config, _rng(seed, "device"))
     gaps = np.diff(s.t)
     return {
         "device_rate": s.device_rate_hz,
@@ -215,8 +214,10 @@ def verification_rows(
             unit,
             expected=model_1s * scale,
         )
+        tau_min = float(taus[int(np.argmin(adev.mean(axis=1)))])
+        reached = "" if tau_min < taus[-1] else ", not reached: minimum at the longest tau"
         add(
-            f"{label} ADEV floor (bias instability)",
+            f"{label} ADEV floor (bias instability) at tau {tau_min:.3g} s{reached}",
             float("nan"),
             float(adev.min(axis=0).mean()) * floor_scale,
             floor_unit,
@@ -289,47 +290,6 @@ def format_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def write_allan_plot(
-    allan: dict[str, dict[str, np.ndarray]], config: SensorConfig, path: Path, *, title: str
-) -> Path:
-    """Allan deviation of each axis with the model curve and the configured noise density;
-    written to a temporary file and renamed, so a failed run leaves no half-written PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
-    panels = (
-        ("acc", "accelerometer", "µg", 1e6 / STANDARD_GRAVITY, config.accelerometer.errors),
-        ("gyr", "gyroscope", "deg/h", 3600.0 / DEG, config.gyroscope.errors),
-    )
-    for ax, (name, label, unit, scale, errors) in zip(axes, panels, strict=True):
-        taus, adev, model = allan[name]["taus"], allan[name]["adev"], allan[name]["model"]
-        for axis, letter in enumerate("xyz"):
-            ax.loglog(taus, adev[:, axis] * scale, lw=1.2, label=f"{letter} (simulated)")
-        ax.loglog(taus, model * scale, "k--", lw=1.0, label="model of the configuration")
-        ax.loglog(1.0, errors.noise_density * scale, "ko", ms=6, label="configured noise density")
-        ax.set_xlabel("averaging time tau [s]")
-        ax.set_ylabel(f"Allan deviation [{unit}]")
-        ax.set_title(label)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m sim.verify_sensor", description=__doc__.split("\n\n")[0]
@@ -372,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         f"Simulated BNO055, preset {args.preset!r}: {args.duration_s:g} s static, seed {args.seed}"
     )
     print(format_table(rows))
-    png = write_allan_plot(
+    png = plot_allan_deviation(
         allan,
         config,
         args.out / f"allan_{args.preset}.png",
