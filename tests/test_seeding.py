@@ -17,8 +17,13 @@ def test_same_key_same_numbers():
 
 @pytest.mark.parametrize(
     "other",
-    [(8, "p1", "fast", 3, "sensor"), (7, "p2", "fast", 3, "sensor"), (7, "p1", "slow", 3, "sensor"),
-     (7, "p1", "fast", 4, "sensor"), (7, "p1", "fast", 3, "motion")],
+    [
+        (8, "p1", "fast", 3, "sensor"),
+        (7, "p2", "fast", 3, "sensor"),
+        (7, "p1", "slow", 3, "sensor"),
+        (7, "p1", "fast", 4, "sensor"),
+        (7, "p1", "fast", 3, "motion"),
+    ],
 )
 def test_every_key_part_changes_the_stream(other):
     assert not np.array_equal(_draw(7, "p1", "fast", 3, "sensor"), _draw(*other))
