@@ -1,0 +1,231 @@
+"""Parameters of the Predictive Safety Model: Table I of the paper plus every open choice.
+
+One frozen dataclass, :class:`PSMParams`. Its numeric defaults are the paper's Table I; every place
+where the paper is ambiguous (``PAPER_NOTES.md`` section 3) is a named string option whose default
+is the notes' faithful reading **F** unless a better-justified reading is documented beside it
+(``docs/paper_map.md`` lists each one). Invalid values fail at construction with a one-line error
+naming the field and the allowed values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+# Allowed values of every string option; the first entry of each tuple is *not* implied to be the
+# default (defaults are set on the dataclass fields below).
+OPTIONS: dict[str, tuple[str, ...]] = {
+    # notes item 1: what f_c = 0.42 is a fraction of
+    "filter_cutoff": ("nyquist", "sampling", "hz"),
+    # notes item 1: causal (streaming-capable, the default) or zero-phase sosfiltfilt (batch only)
+    "filter_mode": ("causal", "zero_phase"),
+    # notes item 2
+    "gravity_removal": ("initial", "constant"),
+    # notes item 3
+    "force_angle": ("safe", "literal"),
+    # notes item 4
+    "force_vector": ("with_gravity", "gravity_removed"),
+    # notes item 5
+    "theta_g_variant": ("tilt", "signed", "printed"),
+    # notes item 6: Euler-rate norm (F) or gyroscope norm (A)
+    "omega_source": ("euler_rates", "gyro"),
+    "omega_overflow": ("clamp", "zero"),
+    # notes item 7
+    "bin_rule": ("inverse_eps", "absolute_width"),
+    # notes item 8
+    "map_normalisation": ("sum", "max"),
+    # notes item 10
+    "prediction": ("literal", "extrapolate"),
+    # notes item 11
+    "safe_node": ("max", "bilinear"),
+    # notes item 12
+    "gain_probability": ("current", "safe"),
+    # notes item 13
+    "eps_p_rule": ("zero", "one_sample"),
+    # notes item 14
+    "theta_gs": ("theta_hat", "theta_safe"),
+    # notes item 15
+    "gain_units": ("as_printed", "times_l_b"),
+    # notes item 17
+    "torque": ("componentwise", "moment"),
+    # notes section 1.4: the physically consistent pendulum (default) or the printed M, H, G
+    "pendulum_variant": ("consistent", "paper"),
+    # notes item 18
+    "error_scaling": ("rms", "printed"),
+    # notes item 19
+    "spectral_band": ("no_dc", "with_dc"),
+}
+
+
+@dataclass(frozen=True)
+class PSMParams:
+    """All parameters of the PSM (paper Table I, SI units) and its interpretation options.
+
+    Table I:
+        m_b: kg, upper-body mass.  l_b: m, waist-to-chest length (bob distance).
+        r_b: m, cylinder radius for the inertia J_b.  K_c: N·m/rad (x, y, z) body stiffness.
+        B_c: N·m·s/rad (x, y, z) body damping.  J_bs: kg·m², inertia of the 1-DoF pendulum.
+        n_f: Butterworth order.  f_c: cut-off (meaning set by ``filter_cutoff``).
+        theta_g_min, theta_g_max: rad, map range of θ_g.  omega_max: rad/s, map range of ω.
+        eps_theta, eps_omega: accuracy ranges giving the bin counts (``bin_rule``).
+        eps_em, eps_ec: thresholds of E_m between high/medium and medium/low.  g: m/s².
+
+    Interpretation options (notes section 3 item in brackets; F = faithful reading):
+        filter_cutoff [1]: "nyquist" (F, MATLAB butter), "sampling" (fraction of fs), "hz".
+        filter_mode [1]: "causal" (default: the only mode that can stream; batch equals
+            streaming bit for bit) or "zero_phase" (F, sosfiltfilt, batch-only, no lag).
+        gravity_removal [2]: "initial" (F, R(t)a_m − R(t0)a_g) or "constant" ([0, 0, g]).
+        force_angle [3]: "safe" (F as made safe: unit vector of a_mg, 0 when ‖a_mg‖ < eps_acc)
+            or "literal" (printed: sensor-frame a_m over ‖a_mg‖, still NaN-guarded).
+        force_vector [4]: "with_gravity" (F, F_m = m_b a_m) or "gravity_removed" (m_b a_mg).
+        theta_g_variant [5]: "tilt" (F, arccos(cx cy)), "signed" (sign(θy)·tilt),
+            "printed" (the printed two-branch formula with the dimensionless l taken literally).
+        omega_source [6]: "gyro" (default, A: norm of the bias-free gyroscope rate, which is what
+            the AHRS reports and stays finite at gimbal lock) or "euler_rates" (F).
+        omega_overflow [6]: "clamp" (F, ω > ω_max uses the last column) or "zero" (P = 0).
+        bin_rule [7]: "inverse_eps" (F, n = floor(1/ε) = 33 → 34×34 nodes) or
+            "absolute_width" (ε as a width: ceil(range/ε) → 87×85 nodes).
+        map_normalisation [8]: "sum" (F, entries sum to 1) or "max" (largest entry 1).
+        prediction [10]: "literal" (F, θ̃ = θ_{k−1} + Δ = θ_k) or "extrapolate" (θ_k + Δ).
+        safe_node [11]: "max" (F, largest node of the neighbourhood, ties to the nearest) or
+            "bilinear" (P̃_s interpolated at the prediction; horizon must be 2).
+        gain_probability [12]: "current" (F, P_k at the nearest node) or "safe" (P̃_s).
+        eps_p_rule [13]: "zero" (F, ε_p = 0) or "one_sample" (ε_p = one sample's mass).
+        theta_gs [14]: "theta_hat" (F) or "theta_safe" (θ̃_s).
+        gain_units [15]: "as_printed" (F, F̂/θ̂ in N/rad) or "times_l_b" (× l_b → N·m/rad).
+        torque [17]: "componentwise" (F, printed) or "moment" (W^T(l_b e_z × R^T F)).
+        pendulum_variant [1.4]: "consistent" (default: the notes' rigid-cylinder model) or
+            "paper" (the printed M, H, G, kept to reproduce the paper).
+        error_scaling [18]: "rms" (default, A: ‖·‖/√3; the notes show only this makes the
+            Table I thresholds plausible) or "printed" (F, ‖·‖/9).
+        spectral_band [19]: "no_dc" (F, f ∈ [1/(N_w T), fs/2]) or "with_dc".
+
+    Further numeric choices the paper leaves open:
+        horizon: side of the safest-neighbour search block in map nodes (2 = the paper's
+            floor/ceil neighbourhood; larger is the paper's "future work").
+        spectral_window: N_w, samples in the sliding window of E_m (notes item 19-20).
+        p_clip_delta: P is clipped to ≤ 1 − δ in 1/(1−P)^k (notes item 8).
+        eps_acc: m/s², below this ‖a_mg‖ the force direction is taken as zero (notes item 3).
+        max_interval_s: s, a sample interval longer than this is a gap: reported, state reset.
+        min_rate_hz: Hz, floor of the filter design rate (rejects absurd nominal rates).
+    """
+
+    # --- Table I ---
+    m_b: float = 20.0
+    l_b: float = 0.2
+    r_b: float = 0.25
+    K_c: tuple[float, float, float] = (500.0, 500.0, 1200.0)
+    B_c: tuple[float, float, float] = (40.0, 40.0, 60.0)
+    J_bs: float = 0.4
+    n_f: int = 12
+    f_c: float = 0.42
+    theta_g_min: float = -1.0
+    theta_g_max: float = math.pi / 2
+    omega_max: float = 2.5
+    eps_theta: float = 0.03
+    eps_omega: float = 0.03
+    eps_em: float = 0.022
+    eps_ec: float = 0.035
+    g: float = 9.8
+    # --- interpretation options (PAPER_NOTES section 3) ---
+    filter_cutoff: str = "nyquist"
+    filter_mode: str = "causal"
+    gravity_removal: str = "initial"
+    force_angle: str = "safe"
+    force_vector: str = "with_gravity"
+    theta_g_variant: str = "tilt"
+    omega_source: str = "gyro"
+    omega_overflow: str = "clamp"
+    bin_rule: str = "inverse_eps"
+    map_normalisation: str = "sum"
+    prediction: str = "literal"
+    safe_node: str = "max"
+    gain_probability: str = "current"
+    eps_p_rule: str = "zero"
+    theta_gs: str = "theta_hat"
+    gain_units: str = "as_printed"
+    torque: str = "componentwise"
+    pendulum_variant: str = "consistent"
+    error_scaling: str = "rms"
+    spectral_band: str = "no_dc"
+    # --- numeric choices left open ---
+    horizon: int = 2
+    spectral_window: int = 32
+    p_clip_delta: float = 0.05
+    eps_acc: float = 1e-3
+    max_interval_s: float = 0.5
+    min_rate_hz: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, allowed in OPTIONS.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"PSMParams.{name}={value!r}: allowed values are {allowed}")
+        for name in ("m_b", "l_b", "r_b", "J_bs", "f_c", "omega_max", "eps_theta", "eps_omega",
+                     "eps_em", "eps_ec", "g", "eps_acc", "max_interval_s", "min_rate_hz"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"PSMParams.{name}={value!r}: must be a finite number > 0")
+        for name in ("K_c", "B_c"):
+            value = getattr(self, name)
+            if len(value) != 3 or not all(math.isfinite(v) and v >= 0 for v in value):
+                raise ValueError(f"PSMParams.{name}={value!r}: must be three finite values >= 0")
+        if not self.theta_g_min < self.theta_g_max:
+            raise ValueError("PSMParams.theta_g_min must be < theta_g_max")
+        if self.eps_em >= self.eps_ec:
+            raise ValueError("PSMParams.eps_em must be < eps_ec (medium below critical)")
+        if not (isinstance(self.n_f, int) and self.n_f >= 2 and self.n_f % 2 == 0):
+            raise ValueError(f"PSMParams.n_f={self.n_f!r}: must be an even integer >= 2")
+        if not (isinstance(self.horizon, int) and self.horizon >= 2):
+            raise ValueError(f"PSMParams.horizon={self.horizon!r}: must be an integer >= 2")
+        if self.safe_node == "bilinear" and self.horizon != 2:
+            raise ValueError("PSMParams.safe_node='bilinear' needs horizon=2")
+        if not (isinstance(self.spectral_window, int) and self.spectral_window >= 4):
+            raise ValueError(
+                f"PSMParams.spectral_window={self.spectral_window!r}: must be an integer >= 4")
+        if not 0 < self.p_clip_delta < 1:
+            raise ValueError("PSMParams.p_clip_delta must be in (0, 1)")
+        if self.filter_cutoff in ("nyquist", "sampling") and not self.f_c < (
+                1.0 if self.filter_cutoff == "nyquist" else 0.5):
+            raise ValueError(
+                f"PSMParams.f_c={self.f_c}: must be < 1 (nyquist) or < 0.5 (sampling)")
+
+    # ----- derived quantities -----
+    @property
+    def n_theta(self) -> int:
+        """Number of θ_g bins (nodes 0..n_theta), notes item 7."""
+        if self.bin_rule == "inverse_eps":
+            return math.floor(1.0 / self.eps_theta + 1e-9)
+        return math.ceil((self.theta_g_max - self.theta_g_min) / self.eps_theta - 1e-9)
+
+    @property
+    def m_omega(self) -> int:
+        """Number of ω bins (nodes 0..m_omega), notes item 7."""
+        if self.bin_rule == "inverse_eps":
+            return math.floor(1.0 / self.eps_omega + 1e-9)
+        return math.ceil(self.omega_max / self.eps_omega - 1e-9)
+
+    def cutoff_hz(self, rate_hz: float) -> float:
+        """Cut-off frequency in Hz of the low-pass filter at sampling rate ``rate_hz``."""
+        if self.filter_cutoff == "nyquist":
+            return self.f_c * rate_hz / 2.0
+        if self.filter_cutoff == "sampling":
+            return self.f_c * rate_hz
+        return self.f_c
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dict of every field (for resolved-config files)."""
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PSMParams:
+        """Inverse of :meth:`to_dict`; unknown keys are an error naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"PSMParams: unknown field(s) {unknown}")
+        clean = {k: (tuple(v) if k in ("K_c", "B_c") else v) for k, v in data.items()}
+        return cls(**clean)
+
+

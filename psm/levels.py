@@ -1,0 +1,93 @@
+"""Safety levels: tracking errors e_θ, e_ω, the spectral mean E_m,q and S_f (paper Eq.
+thefrequencytransformfourier and Safetyformulationcase).
+
+* e_q = scale·‖q − q_m‖ (yaw difference wrapped): scale 1/√3 (``error_scaling="rms"``, the
+  per-axis RMS, default) or 1/9 (``"printed"``: the printed 1/n² with n = 3), notes item 18.
+* E_m,q: over a sliding window of the last N_w values of e_q, the one-sided DFT amplitude
+  2|X_j|/N_w (|X_j|/N_w at DC and Nyquist), averaged over j = 1..N_w/2 (``no_dc``: the band
+  [1/(N_w T), fs/2], F) or j = 0..N_w/2 (``with_dc``), notes item 19. The mean uses
+  1/(number of bins), i.e. 1/(λ − λ_m), not the printed 1/λ. The magnitude of a DFT does not
+  change under a circular shift, so the ring buffer is transformed in place, without reordering.
+* S_f: ``high`` if E ≤ ε_e,m, ``medium`` if ε_e,m < E ≤ ε_e,c, ``low`` above (codes 0, 1, 2).
+
+The window state is a ring buffer (2, N_w) plus a write index and a fill count, held by the
+caller; after a reset the buffer is filled with the first error value, so E starts at 0 and the
+``warmup`` flag stays set until N_w new samples have arrived.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+LEVELS = ("high", "medium", "low")
+
+
+def dft_tables(window: int, *, with_dc: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos, sin tables (n_bins, window) and amplitude weights (n_bins,) of the band."""
+    first = 0 if with_dc else 1
+    bins = np.arange(first, window // 2 + 1)
+    phase = 2.0 * np.pi * np.outer(bins, np.arange(window)) / window
+    weight = np.where((bins == 0) | (2 * bins == window), 1.0, 2.0) / window
+    return np.ascontiguousarray(np.cos(phase)), np.ascontiguousarray(np.sin(phase)), weight
+
+
+@njit(cache=True)
+def spectral_mean(buf: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray,
+                  weight: np.ndarray) -> float:
+    """Band mean of the one-sided DFT amplitude of ``buf`` (N_w,) (same unit as buf)."""
+    total = 0.0
+    for j in range(cos_t.shape[0]):
+        re = 0.0
+        im = 0.0
+        for n in range(buf.shape[0]):
+            re += buf[n] * cos_t[j, n]
+            im -= buf[n] * sin_t[j, n]
+        total += weight[j] * math.sqrt(re * re + im * im)
+    return total / cos_t.shape[0]
+
+
+@njit(cache=True)
+def safety_level(e_mean: float, eps_em: float, eps_ec: float) -> int:
+    """S_f code: 0 high (E ≤ ε_e,m), 1 medium (≤ ε_e,c), 2 low."""
+    if e_mean <= eps_em:
+        return 0
+    if e_mean <= eps_ec:
+        return 1
+    return 2
+
+
+@njit(cache=True)
+def wrap_pi(a: float) -> float:
+    """Angle wrapped into (−π, π]."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@njit(cache=True)
+def tracking_errors(theta: np.ndarray, theta_m: np.ndarray, dtheta: np.ndarray,
+                    dtheta_m: np.ndarray, scale: float) -> tuple[float, float]:
+    """(e_θ rad, e_ω rad/s) = scale·‖wrap(θ − θ_m)‖, scale·‖θ̇ − θ̇_m‖."""
+    se = 0.0
+    sw = 0.0
+    for i in range(3):
+        d = theta[i] - theta_m[i]
+        if i == 2:
+            d = wrap_pi(d)
+        se += d * d
+        dw = dtheta[i] - dtheta_m[i]
+        sw += dw * dw
+    return scale * math.sqrt(se), scale * math.sqrt(sw)
+
+
+def spectral_mean_series(e: np.ndarray, *, window: int, with_dc: bool = False) -> np.ndarray:
+    """E_m of a whole error series (N,): sliding window, first window padded with e[0].
+
+    A vectorised check of the streaming computation (same definition, not bit-identical).
+    """
+    cos_t, sin_t, weight = dft_tables(window, with_dc=with_dc)
+    padded = np.concatenate([np.full(window - 1, e[0]), e])
+    frames = np.lib.stride_tricks.sliding_window_view(padded, window)
+    spec = frames @ (cos_t - 1j * sin_t).T
+    return (np.abs(spec) * weight).mean(axis=1)

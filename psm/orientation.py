@@ -1,0 +1,167 @@
+"""Orientation θ_m and bias-free angular rate from an IMU (paper Section III-A, "AHRS filter").
+
+The paper applies an AHRS filter to the BNO055 and uses its orientation
+θ_m = [θ_{m,x}, θ_{m,y}, θ_{m,z}] (the angles of R = Rz(θz) Ry(θy) Rx(θx)) and its bias-free
+angular velocity. Here a maintained filter does that job behind one small interface,
+:class:`OrientationFilter`, with an explicit ``step`` and a ``batch`` that is the same loop:
+
+* ``"vqf"`` (default): VQF (Laidig & Seel 2023). Estimates gyroscope bias (rest and motion), rejects
+  magnetic disturbances, and takes the magnetometer at its own rate (``mag_rate_hz``, 20 Hz on the
+  BNO055): a magnetometer sample is passed only when its value changes (the recording holds it
+  between updates). VQF needs a fixed sampling time: it is built with the *nominal* period, so
+  timestamp jitter of a wireless link enters as a small gyro-integration error.
+* ``"imufusion"``: the x-io Fusion AHRS. It takes the measured interval of every sample
+  (``set_sample_period``), so it is the better choice for irregular 10-15 Hz links; its gyroscope
+  offset comes from ``imufusion.Bias`` (rest-based only).
+
+Without a magnetometer (``use_magnetometer=False``, e.g. SisFall) both run in 6-axis mode: tilt is
+observable, heading drifts; the PSM's reduced variables (θ_g, ω) need only tilt.
+
+Angles follow the paper's ZYX convention; pitch is ±π/2 at gimbal lock, where the Euler rates of
+``euler_rates`` are computed with cos θy clamped to ``cos(pitch_limit)`` (see PAPER_NOTES 1.4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+FILTERS = ("vqf", "imufusion")
+_DEG = 180.0 / math.pi
+_G0 = 9.80665
+
+
+@dataclass(frozen=True)
+class OrientationConfig:
+    """Choice and settings of the orientation filter.
+
+    Attributes:
+        filter: "vqf" (default) or "imufusion".
+        use_magnetometer: use mag columns (9-axis) or not (6-axis, tilt only).
+        mag_rate_hz: Hz, the magnetometer's own update rate (VQF ``magTs``).
+        tau_acc_s: s, VQF accelerometer correction time constant (VQF default 3 s).
+    """
+
+    filter: str = "vqf"
+    use_magnetometer: bool = True
+    mag_rate_hz: float = 20.0
+    tau_acc_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.filter not in FILTERS:
+            raise ValueError(f"OrientationConfig.filter={self.filter!r}: allowed values {FILTERS}")
+        if not (math.isfinite(self.mag_rate_hz) and self.mag_rate_hz > 0):
+            raise ValueError("OrientationConfig.mag_rate_hz must be a finite number > 0")
+        if not (math.isfinite(self.tau_acc_s) and self.tau_acc_s > 0):
+            raise ValueError("OrientationConfig.tau_acc_s must be a finite number > 0")
+
+
+class OrientationFilter:
+    """Explicit-state wrapper: ``step`` one sample, or ``batch`` many (the same loop).
+
+    Args:
+        config: which filter and its settings.
+        rate_hz: nominal IMU sample rate, Hz (VQF's fixed ``gyrTs``; imufusion's bias settings).
+    """
+
+    def __init__(self, *, config: OrientationConfig, rate_hz: float) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz={rate_hz!r}: must be a finite number > 0")
+        self.config = config
+        self.rate_hz = float(rate_hz)
+        self._last_mag = np.full(3, np.nan)
+        if config.filter == "vqf":
+            from vqf import VQF
+
+            mag_ts = 1.0 / min(config.mag_rate_hz, self.rate_hz)
+            self._vqf = VQF(1.0 / self.rate_hz, -1.0, mag_ts, tauAcc=config.tau_acc_s)
+        else:
+            import imufusion
+
+            self._ahrs = imufusion.Ahrs()
+            self._bias = imufusion.Bias()
+            bias_settings = imufusion.BiasSettings()
+            bias_settings.sample_rate = self.rate_hz
+            self._bias.set_settings(bias_settings)
+
+    def step(self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None,
+             dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One sample.
+
+        Args:
+            gyr: (3,) rad/s, sensor frame.  acc: (3,) m/s², specific force, sensor frame.
+            mag: (3,) µT or None.  dt: s, interval since the previous sample (imufusion only).
+
+        Returns:
+            quat: (4,) w, x, y, z (world from sensor, z up).  rate: (3,) rad/s bias-free rate.
+        """
+        use_mag = self.config.use_magnetometer and mag is not None
+        if self.config.filter == "vqf":
+            v = self._vqf
+            v.updateGyr(gyr)
+            v.updateAcc(acc)
+            if use_mag and not np.array_equal(mag, self._last_mag):
+                v.updateMag(mag)
+                self._last_mag = np.array(mag, dtype=float)
+            quat = v.getQuat9D() if use_mag else v.getQuat6D()
+            bias = v.getBiasEstimate()[0]
+            return quat, gyr - bias
+        gyr_deg = self._bias.update(gyr * _DEG)
+        self._ahrs.set_sample_period(dt)
+        if use_mag:
+            self._ahrs.update(gyr_deg, acc / _G0, mag)
+        else:
+            self._ahrs.update_no_magnetometer(gyr_deg, acc / _G0)
+        return self._ahrs.get_quaternion(), gyr_deg / _DEG
+
+    def batch(self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None,
+              dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Same as calling :meth:`step` on each row: (N, 3) inputs → (N, 4) quats, (N, 3) rates."""
+        n = gyr.shape[0]
+        quats = np.empty((n, 4))
+        rates = np.empty((n, 3))
+        gyr = np.ascontiguousarray(gyr, dtype=float)
+        acc = np.ascontiguousarray(acc, dtype=float)
+        for k in range(n):
+            quats[k], rates[k] = self.step(gyr[k], acc[k], None if mag is None else mag[k],
+                                           float(dt[k]))
+        return quats, rates
+
+
+@njit(cache=True)
+def quat_to_euler_zyx(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Unit quaternion (world from sensor) → (θx, θy, θz) rad with R = Rz(θz) Ry(θy) Rx(θx)."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    s = min(1.0, max(-1.0, s))
+    pitch = math.asin(s)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+@njit(cache=True)
+def euler_rates(roll: float, pitch: float, wx: float, wy: float, wz: float,
+                min_cos_pitch: float) -> tuple[float, float, float]:
+    """Body rates ω_b (rad/s) → ZYX Euler rates θ̇ (rad/s), inverting ω_b = W θ̇ (PAPER_NOTES 1.4).
+
+    cos θy is clamped to ``min_cos_pitch`` (> 0) so the rates stay finite at gimbal lock.
+    """
+    sx = math.sin(roll)
+    cx = math.cos(roll)
+    cy = math.cos(pitch)
+    if cy < min_cos_pitch:
+        cy = min_cos_pitch
+    ty = math.sin(pitch) / cy
+    c = wy * sx + wz * cx
+    return wx + c * ty, wy * cx - wz * sx, c / cy
+
+
+def quats_to_euler(quats: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternions → (N, 3) ZYX angles, rad (loop over :func:`quat_to_euler_zyx`)."""
+    out = np.empty((quats.shape[0], 3))
+    for k in range(quats.shape[0]):
+        out[k] = quat_to_euler_zyx(quats[k, 0], quats[k, 1], quats[k, 2], quats[k, 3])
+    return out
