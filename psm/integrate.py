@@ -43,11 +43,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from psm.pendulum import PendulumModel, forward_dynamics
+from psm.pendulum import PendulumModel
 
 METHODS = ("ros2", "kb_euler", "rk4", "radau")
 _COMPILED_METHODS = ("ros2", "kb_euler", "rk4")
-_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 _L_EPS = 1e-9
 
 
@@ -83,7 +83,8 @@ class IntegratorConfig:
             raise ValueError(f"IntegratorConfig.first_substep_s={self.first_substep_s!r} must be "
                              f"<= max_substep_s={self.max_substep_s!r}")
         if not (math.isfinite(self.substep_growth) and self.substep_growth >= 1.0):
-            raise ValueError(f"IntegratorConfig.substep_growth={self.substep_growth!r} must be >= 1")
+            raise ValueError(
+                f"IntegratorConfig.substep_growth={self.substep_growth!r} must be >= 1")
         if not (0.0 < self.pitch_limit_rad < 0.5 * math.pi):
             raise ValueError(f"IntegratorConfig.pitch_limit_rad={self.pitch_limit_rad!r} must be "
                              "in (0, pi/2)")
@@ -160,7 +161,8 @@ def _dynamics(th, v, p, th_m, v_m, gain_k, gain_b, tau, mass, force):
         c1 = -ml2 * dx * dy * 2.0 * sx * cx + m_b * (
             -l_b * l_dot * dz * sy * cx
             - (ll_y * dz * dz - l_b * l_y * dx * dz * cy * sx - l_b * l_y * dy * dz * sy * cx))
-        c2 = (-m_b * l_b * l * (dx * dx + dy * dy) * cx * cy + 2.0 * m_b * l_b * l * dx * dy * sx * sy
+        c2 = (-m_b * l_b * l * (dx * dx + dy * dy) * cx * cy
+              + 2.0 * m_b * l_b * l * dx * dy * sx * sy
               - m_b * (l_b * l_dot * dx * cy * sx + l_b * l_dot * dy * sy * cx))
         mgl = m_b * g * l_b
     mass[1, 0] = mass[0, 1]
@@ -412,10 +414,11 @@ def _integrate_radau(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt, model, 
     continues (terminal event), so the clamp acts at the same instant as in the kernels."""
     from scipy.integrate import solve_ivp
 
+    p = _model_array(model)
+    args = tuple(np.asarray(a, dtype=np.float64) for a in (theta_m, dtheta_m, K, B, tau))
+
     def rhs(_t, y):
-        acc = forward_dynamics(y[:3], y[3:], theta_m=theta_m, dtheta_m=dtheta_m, K=K, B=B,
-                               tau=tau, model=model)
-        return np.concatenate([y[3:], acc])
+        return np.concatenate([y[3:], acceleration_kernel(y[:3], y[3:], p, *args)])
 
     def pitch_event(_t, y):
         return config.pitch_limit_rad - abs(y[1])
@@ -473,7 +476,7 @@ def simulate_held_inputs(*, rate_hz: float, duration_s: float, K, B, model: Pend
     """
     from psm.pendulum import gravity_torque
 
-    n = int(round(duration_s * rate_hz))
+    n = round(duration_s * rate_hz)
     dt = 1.0 / rate_hz
     theta_m, dtheta_m = notes_trajectory(np.arange(n) * dt)
     thetas = np.empty((n + 1, 3))

@@ -1,7 +1,8 @@
 """The 3-DoF spring-damper pendulum of the PSM (paper Section II), in closed form.
 
-State ``θ = (θx roll, θy pitch, θz yaw)`` [rad], ``θ̇`` [rad/s], rotation ``R = Rz(θz) Ry(θy) Rx(θx)``
-(the sensor's convention).  Equation of motion (paper ``Eq:MotionEquationGeneral``)::
+State ``θ = (θx roll, θy pitch, θz yaw)`` [rad], ``θ̇`` [rad/s], rotation
+``R = Rz(θz) Ry(θy) Rx(θx)`` (the sensor's convention).  Equation of motion (paper
+``Eq:MotionEquationGeneral``)::
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) + K·wrap(θ − θ_m) + B (θ̇ − θ̇_m) = τ
 
@@ -14,9 +15,9 @@ Two variants, chosen by ``PendulumModel.variant``:
     A rigid body pivoting at the waist, centre of mass at ``l_b`` along its body z axis, inertia
     about the centre of mass ``diag(J_x, J_y, J_z)``.  ``ω_b = W θ̇``, ``M = Wᵀ J_O W`` with
     ``J_O = diag(J_x + m_b l_b², J_y + m_b l_b², J_z)``, ``C θ̇ = Wᵀ(J_O Ẇ θ̇ + ω_b × J_O ω_b)``,
-    ``E_U = m_b g l_b cos θx cos θy`` and ``G = ∂E_U/∂θ`` (the inverted-pendulum sign).  It has no
-    singularity at upright; ``det M = (J_x + m_b l_b²)(J_y + m_b l_b²) J_z cos²θy`` vanishes at gimbal
-    lock (``|θy| = π/2``), which the integrator clamps (``psm.integrate``).
+    ``E_U = m_b g l_b cos θx cos θy`` and ``G = ∂E_U/∂θ`` (the inverted-pendulum sign).  It has
+    no singularity at upright; ``det M = (J_x + m_b l_b²)(J_y + m_b l_b²) J_z cos²θy`` vanishes at
+    gimbal lock (``|θy| = π/2``), which the integrator clamps (``psm.integrate``).
 
 ``"paper"``
     The printed ``M``, ``H`` (velocity terms) and ``G`` of ``Eq:MatricesMotionforward`` verbatim,
@@ -94,7 +95,7 @@ class PendulumModel:
 
     @property
     def pivot_inertia(self) -> np.ndarray:
-        """``J_O = diag(J_x + m_b l_b², J_y + m_b l_b², J_z)`` about the waist pivot [kg·m²], (3,)."""
+        """``J_O = diag(J_x + m_b l_b², J_y + m_b l_b², J_z)`` about the pivot [kg·m²], (3,)."""
         ml2 = self.m_b * self.l_b**2
         return np.array([self.J_x + ml2, self.J_y + ml2, self.J_z])
 
@@ -119,7 +120,8 @@ def angle_error(theta, theta_m):
 
 def _trig(theta):
     theta = np.asarray(theta, dtype=float)
-    return np.sin(theta[..., 0]), np.cos(theta[..., 0]), np.sin(theta[..., 1]), np.cos(theta[..., 1])
+    x, y = theta[..., 0], theta[..., 1]
+    return np.sin(x), np.cos(x), np.sin(y), np.cos(y)
 
 
 def tilt_radius_ratio(theta):
@@ -140,8 +142,9 @@ def body_rate_matrix(theta):
 
 def _paper_l_terms(theta, dtheta):
     """Printed ``l``, ``l̇``, ``l'_x``, ``l'_y`` and the products ``l·l'_x``, ``l·l'_y`` (paper,
-    after ``Eq:MatricesMotionforward``), with ``l'``, ``l̇`` set to 0 at ``l < 1e-9``.  ``l̇`` is the
-    printed one (θ̇x coefficient ``sin 2θx sin²θy``; PAPER_NOTES §1.3: the true one has ``cos²θy``)."""
+    after ``Eq:MatricesMotionforward``), with ``l'``, ``l̇`` set to 0 at ``l < 1e-9``.  ``l̇`` is
+    the printed one (θ̇x coefficient ``sin 2θx sin²θy``; PAPER_NOTES §1.3: the true one has
+    ``cos²θy``)."""
     x, y = theta[0], theta[1]
     sx, cx, sy, cy = np.sin(x), np.cos(x), np.sin(y), np.cos(y)
     l = np.sqrt((sy * cx) ** 2 + sx**2)
@@ -156,14 +159,19 @@ def _paper_l_terms(theta, dtheta):
 def mass_matrix(theta, model: PendulumModel) -> np.ndarray:
     """Generalised inertia ``M(θ)`` [kg·m²], shape (3, 3) (``Eq:MatricesMotionforward``).
 
-    consistent: ``M = Wᵀ J_O W``.  paper: the printed ``M11 … M33`` (``M13``, ``M23`` without
-    ``m_b`` and ``M33 = m_b l² + J_z`` with the dimensionless ``l``, as printed).
+    consistent: ``M = Wᵀ J_O W`` written out (``(A_x, A_y, J_z) = J_O``): ``M11 = A_x``,
+    ``M12 = 0``, ``M13 = −A_x sy``, ``M22 = A_y cx² + J_z sx²``, ``M23 = (A_y − J_z) sx cx cy``,
+    ``M33 = A_x sy² + A_y sx² cy² + J_z cx² cy²``.  paper: the printed ``M11 … M33`` (``M13``,
+    ``M23`` without ``m_b`` and ``M33 = m_b l² + J_z`` with the dimensionless ``l``, as printed).
     """
-    theta = np.asarray(theta, dtype=float)
-    if model.variant == "consistent":
-        w = body_rate_matrix(theta)
-        return w.T @ (model.pivot_inertia[:, None] * w)
     sx, cx, sy, cy = _trig(theta)
+    if model.variant == "consistent":
+        ax, ay, jz = model.pivot_inertia
+        m13 = -ax * sy
+        m23 = (ay - jz) * sx * cx * cy
+        return np.array([[ax, 0.0, m13],
+                         [0.0, ay * cx**2 + jz * sx**2, m23],
+                         [m13, m23, ax * sy**2 + ay * (sx * cy) ** 2 + jz * (cx * cy) ** 2]])
     l = tilt_radius_ratio(theta)
     ml2 = model.m_b * model.l_b**2
     m13 = -model.l_b * l * cy * sx
@@ -290,7 +298,7 @@ def potential_energy(theta, model: PendulumModel, *, theta_m=None, K=None):
     """Potential energy ``E_U`` [J], shape (...): gravity ``m_b g l_b cos θx cos θy`` (as printed,
     both variants) plus, if ``theta_m`` [rad] and ``K`` [N·m/rad, (3,)] are given, the spring
     ``U_k = ½ Σ k_i wrap(θ_i − θ_m,i)²`` (the printed ``U_k`` is a vector; this is its sum)."""
-    sx, cx, sy, cy = _trig(theta)
+    _, cx, _, cy = _trig(theta)
     energy = model.m_b * model.g * model.l_b * cx * cy
     if (theta_m is None) != (K is None):
         raise ValueError("potential_energy: give both theta_m and K, or neither")
