@@ -202,11 +202,12 @@ def generalised_moment(roll: float, pitch: float, q: np.ndarray, force_world: np
 def torque_force_part(f_m: np.ndarray, tan_phi: np.ndarray, f_hat: float, l_b: float,
                       moment: bool, roll: float, pitch: float, q: np.ndarray,
                       work: np.ndarray, out: np.ndarray) -> None:
-    """τ̂ − 2G(θ_m) (N·m), Eq. (Thetorqueestimateupdate) read as τ_meas + (τ_meas − τ_safe).
+    """τ̂ − c·G(θ_m) (N·m), Eq. (Thetorqueestimateupdate) read as τ_meas + (τ_meas − τ_safe).
 
     componentwise (F, printed): 2 l_b F_m − l_b F̂ tan φ.
     moment (A): 2 Q(F_m) − Q(F̂ tan φ) with Q(F) = Wᵀ(l_b e_z × RᵀF) and F in the world frame.
-    The caller adds 2 G(θ_m) with the same G as the equation of motion.
+    The caller adds c·G(θ_m), c = 1 or 2 (``torque_gravity``), with the same G as the
+    equation of motion.
     """
     if not moment:
         for i in range(3):

@@ -48,6 +48,8 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     "gain_units": ("as_printed", "times_l_b"),
     # notes item 17
     "torque": ("componentwise", "moment"),
+    # notes item 17: G(θ_m) counted once (rest is an equilibrium) or twice (printed)
+    "torque_gravity": ("once", "twice"),
     # notes section 1.4: the physically consistent pendulum (default) or the printed M, H, G
     "pendulum_variant": ("consistent", "paper"),
     # notes item 18
@@ -77,7 +79,9 @@ class PSMParams:
         gravity_removal [2]: "initial" (F, R(t)a_m − R(t0)a_g) or "constant" ([0, 0, g]).
         force_angle [3]: "safe" (F as made safe: unit vector of a_mg, 0 when ‖a_mg‖ < eps_acc)
             or "literal" (printed: sensor-frame a_m over ‖a_mg‖, still NaN-guarded).
-        force_vector [4]: "with_gravity" (F, F_m = m_b a_m) or "gravity_removed" (m_b a_mg).
+        force_vector [4]: "gravity_removed" (default, A: F_m = m_b a_mg, the force exerted on
+            the body, zero at rest) or "with_gravity" (F: m_b a_m, which puts a constant
+            2 l_b m_b g ≈ 78 N·m on the yaw axis of a body at rest).
         theta_g_variant [5]: "tilt" (F, arccos(cx cy)), "signed" (sign(θy)·tilt),
             "printed" (the printed two-branch formula with the dimensionless l taken literally).
         omega_source [6]: "gyro" (default, A: norm of the bias-free gyroscope rate, which is what
@@ -94,6 +98,9 @@ class PSMParams:
         theta_gs [14]: "theta_hat" (F) or "theta_safe" (θ̃_s).
         gain_units [15]: "as_printed" (F, F̂/θ̂ in N/rad) or "times_l_b" (× l_b → N·m/rad).
         torque [17]: "componentwise" (F, printed) or "moment" (W^T(l_b e_z × R^T F)).
+        torque_gravity [17]: "once" (default: τ̂ = G(θ_m) + 2 l_b F_m − l_b F̂ tan φ, i.e.
+            τ_safe also carries G, so θ = θ_m is an equilibrium at rest as the notes require) or
+            "twice" (printed: τ̂ = 2(l_b F_m + G(θ_m)) − l_b F̂ tan φ).
         pendulum_variant [1.4]: "consistent" (default: the notes' rigid-cylinder model) or
             "paper" (the printed M, H, G, kept to reproduce the paper).
         error_scaling [18]: "rms" (default, A: ‖·‖/√3; the notes show only this makes the
@@ -132,7 +139,7 @@ class PSMParams:
     filter_mode: str = "causal"
     gravity_removal: str = "initial"
     force_angle: str = "safe"
-    force_vector: str = "with_gravity"
+    force_vector: str = "gravity_removed"
     theta_g_variant: str = "tilt"
     omega_source: str = "gyro"
     omega_overflow: str = "clamp"
@@ -145,6 +152,7 @@ class PSMParams:
     theta_gs: str = "theta_hat"
     gain_units: str = "as_printed"
     torque: str = "componentwise"
+    torque_gravity: str = "once"
     pendulum_variant: str = "consistent"
     error_scaling: str = "rms"
     spectral_band: str = "no_dc"
@@ -152,7 +160,7 @@ class PSMParams:
     horizon: int = 2
     spectral_window: int = 32
     p_clip_delta: float = 0.05
-    eps_acc: float = 1e-3
+    eps_acc: float = 0.05
     max_interval_s: float = 0.5
     min_rate_hz: float = 1.0
 

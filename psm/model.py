@@ -84,7 +84,7 @@ _LEVEL_COLUMNS = ("level_theta", "level_omega")
 (C_MB, C_LB, C_JBS, C_G, C_TMIN, C_TMAX, C_WMAX, C_EPSP, C_PMAX, C_EPSACC, C_K, _, _, C_B, _, _,
  C_EM, C_EC, C_ESCALE, C_GSCALE, C_MINCOS, C_TFLOOR, C_WFLOOR) = range(23)
 (O_THG, O_WSRC, O_ZERO, O_EXTRA, O_BILIN, O_GPSAFE, O_TGSAFE, O_MOMENT, O_FREMOVED, O_LITPHI,
- O_GCONST, O_PREFILT, O_HORIZON, O_N, O_M) = range(15)
+ O_GCONST, O_PREFILT, O_HORIZON, O_N, O_M, O_GTWICE) = range(16)
 # state array ``s``
 S_TG, S_W, S_TS, S_WS, S_RING, S_COUNT, S_AG = range(7)
 
@@ -254,8 +254,9 @@ def psm_step_kernel(q, rate, acc, dt, reset, c, o, pmap, sos, zi_unit, zi, a_g, 
             f_m[i] = c[C_MB] * a_m[i]
     torque_force_part(f_m, tan_phi, f_hat, c[C_LB], o[O_MOMENT] == 1, roll, pitch, q, work, tau)
     _gravity(roll, pitch, pend, grav)
+    g_count = 2.0 if o[O_GTWICE] == 1 else 1.0
     for i in range(3):
-        tau[i] += 2.0 * grav[i]
+        tau[i] += g_count * grav[i]
     # --- Algorithm 1 line 12: the pendulum over the interval, inputs held
     clamped = False
     if reset > 0:
@@ -348,6 +349,7 @@ def _option_codes(params: PSMParams, pmap: ProbabilityMap) -> np.ndarray:
         params.horizon,
         pmap.n_theta,
         pmap.m_omega,
+        int(params.torque_gravity == "twice"),
     ], dtype=np.int64)
 
 

@@ -1,0 +1,148 @@
+"""The PSM object: streaming = batch, determinism, static stays high, violent swing flagged,
+gaps reported and recovered, options that run."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from psm.config import PSMParams
+from psm.model import COLUMNS, PSM, Sample, estimates_frame
+from psm.orientation import OrientationConfig
+from psm.synthetic import static_recording, sway_recording, violent_swing_recording
+
+RATE = 100.0
+
+
+def _stream(psm, rec):
+    cols = lambda names: np.ascontiguousarray(rec[list(names)].to_numpy())  # noqa: E731
+    t = rec["t"].to_numpy()
+    acc = cols(["acc_x", "acc_y", "acc_z"])
+    gyr = cols(["gyr_x", "gyr_y", "gyr_z"])
+    mag = cols(["mag_x", "mag_y", "mag_z"]) if "mag_x" in rec else None
+    return estimates_frame([psm.step(Sample(t[k], acc[k], gyr[k],
+                                            None if mag is None else mag[k]))
+                            for k in range(len(t))])
+
+
+def _with_gap(rec, start_s, length_s):
+    t = rec["t"].to_numpy()
+    return rec.loc[(t < start_s) | (t >= start_s + length_s)].reset_index(drop=True)
+
+
+@pytest.mark.parametrize("use_mag", [True, False])
+def test_streaming_equals_batch_bit_for_bit(use_mag):
+    rec = _with_gap(sway_recording(seconds=8.0, rate_hz=RATE, rng=np.random.default_rng(1)),
+                    4.0, 0.8)
+    if not use_mag:
+        rec = rec.drop(columns=["mag_x", "mag_y", "mag_z"])
+    cfg = OrientationConfig(use_magnetometer=use_mag)
+    batch = PSM(rate_hz=RATE, orientation=cfg).run(rec)
+    stream = _stream(PSM(rate_hz=RATE, orientation=cfg), rec)
+    pd.testing.assert_frame_equal(batch, stream, check_exact=True)
+    assert batch["gap"].sum() == 1
+
+
+def test_same_input_gives_bit_identical_output_and_run_resets():
+    rec = sway_recording(seconds=5.0, rate_hz=RATE, rng=np.random.default_rng(2))
+    psm = PSM(rate_hz=RATE)
+    a = psm.run(rec)
+    b = psm.run(rec)  # run starts from a fresh state
+    c = PSM(rate_hz=RATE).run(rec)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    pd.testing.assert_frame_equal(a, c, check_exact=True)
+    assert list(a.columns) == ["t", *COLUMNS]
+
+
+def test_output_is_never_nan_and_has_the_design_columns():
+    rec = violent_swing_recording(rate_hz=RATE, rng=np.random.default_rng(3))
+    out = PSM(rate_hz=RATE).run(rec)
+    numeric = out.select_dtypes("number")
+    assert np.isfinite(numeric.to_numpy()).all()
+    for col in ("theta_g", "omega", "p_k", "k_hat", "b_hat", "tau_hat_x", "theta_psm_x",
+                "e_theta", "e_omega", "E_theta", "E_omega", "level_theta", "level_omega"):
+        assert col in out.columns
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.5])
+def test_a_static_recording_stays_high(tilt):
+    rec = static_recording(seconds=20.0, rate_hz=RATE, rng=np.random.default_rng(4), pitch=tilt)
+    out = PSM(rate_hz=RATE).run(rec)
+    assert (out["level_theta"] == "high").all()
+    assert (out["level_omega"] == "high").all()
+    assert out["E_theta"].max() < 0.5 * PSMParams().eps_em
+
+
+def test_a_violent_swing_is_flagged_and_the_rest_is_not():
+    rec = violent_swing_recording(rate_hz=RATE, rng=np.random.default_rng(5))
+    out = PSM(rate_hz=RATE).run(rec)
+    t = out["t"].to_numpy()
+    flagged = ((out["level_theta"] != "high") | (out["level_omega"] != "high")).to_numpy()
+    swing = (t >= 3.3) & (t < 6.0)
+    quiet = t < 3.0
+    assert flagged[swing].mean() > 0.5
+    assert (out["level_omega"][swing] == "low").mean() > 0.3
+    assert not flagged[quiet].any()
+
+
+def test_a_gap_is_reported_and_the_state_recovers():
+    rec = _with_gap(static_recording(seconds=12.0, rate_hz=RATE, rng=np.random.default_rng(6)),
+                    5.0, 2.0)
+    out = PSM(rate_hz=RATE).run(rec)
+    gap_rows = np.flatnonzero(out["gap"].to_numpy())
+    assert len(gap_rows) == 1 and out["t"][gap_rows[0]] == pytest.approx(7.0)
+    k = gap_rows[0]
+    # reset: pendulum restarts on the measurement, window warms up again, then all high
+    assert np.allclose(out.loc[k, ["theta_psm_x", "theta_psm_y"]].to_numpy(dtype=float),
+                       out.loc[k, ["theta_m_x", "theta_m_y"]].to_numpy(dtype=float))
+    assert out["warmup"][k:k + PSMParams().spectral_window - 1].all()
+    assert not out["warmup"][k + PSMParams().spectral_window:].any()
+    assert (out["level_theta"][k:] == "high").all()
+    assert np.isfinite(out.select_dtypes("number").to_numpy()).all()
+
+
+def test_streaming_rejects_bad_samples_and_zero_phase():
+    psm = PSM(rate_hz=RATE)
+    psm.step(Sample(0.0, np.array([0, 0, 9.81]), np.zeros(3)))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        psm.step(Sample(0.0, np.array([0, 0, 9.81]), np.zeros(3)))
+    with pytest.raises(ValueError, match="NaN"):
+        psm.step(Sample(0.01, np.array([0, np.nan, 9.81]), np.zeros(3)))
+    zp = PSM(rate_hz=RATE, params=PSMParams(filter_mode="zero_phase"))
+    with pytest.raises(ValueError, match="batch-only"):
+        zp.step(Sample(0.0, np.array([0, 0, 9.81]), np.zeros(3)))
+
+
+def test_a_map_built_differently_is_refused():
+    with pytest.raises(ValueError, match="omega_source"):
+        PSM(rate_hz=RATE, params=PSMParams(omega_source="euler_rates"))
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"filter_mode": "zero_phase"}, {"prediction": "extrapolate"}, {"horizon": 4},
+    {"safe_node": "bilinear"}, {"torque": "moment", "force_vector": "gravity_removed"},
+    {"pendulum_variant": "paper"},
+    {"force_vector": "with_gravity", "torque_gravity": "twice"},
+    {"error_scaling": "printed", "spectral_band": "with_dc"},
+    {"torque": "moment", "force_vector": "with_gravity"},
+    {"gain_units": "times_l_b", "gain_probability": "safe", "theta_gs": "theta_safe",
+     "eps_p_rule": "one_sample", "force_angle": "literal", "gravity_removal": "constant"},
+])
+def test_alternative_readings_run_without_nan(kwargs):
+    rec = sway_recording(seconds=4.0, rate_hz=RATE, rng=np.random.default_rng(7))
+    out = PSM(rate_hz=RATE, params=PSMParams(**kwargs)).run(rec)
+    assert np.isfinite(out.select_dtypes("number").to_numpy()).all()
+
+
+def test_horizon_changes_the_safe_node():
+    rec = sway_recording(seconds=4.0, rate_hz=RATE, rng=np.random.default_rng(8))
+    a = PSM(rate_hz=RATE, params=PSMParams(horizon=2)).run(rec)
+    b = PSM(rate_hz=RATE, params=PSMParams(horizon=8)).run(rec)
+    assert not np.array_equal(a["theta_safe"], b["theta_safe"])
+
+
+def test_imufusion_alternative_gives_the_same_tilt():
+    rec = static_recording(seconds=3.0, rate_hz=RATE, pitch=0.3)
+    a = PSM(rate_hz=RATE, orientation=OrientationConfig(filter="imufusion")).run(rec)
+    b = PSM(rate_hz=RATE).run(rec)
+    assert a["theta_g"].iloc[-1] == pytest.approx(0.3, abs=0.01)
+    assert b["theta_g"].iloc[-1] == pytest.approx(0.3, abs=0.01)
