@@ -146,3 +146,38 @@ def test_imufusion_alternative_gives_the_same_tilt():
     b = PSM(rate_hz=RATE).run(rec)
     assert a["theta_g"].iloc[-1] == pytest.approx(0.3, abs=0.01)
     assert b["theta_g"].iloc[-1] == pytest.approx(0.3, abs=0.01)
+
+
+def _one_node_map(i, j):
+    from psm.probability_map import ProbabilityMap
+
+    p = PSMParams()
+    prob = np.zeros((p.n_theta + 1, p.m_omega + 1))
+    prob[i, j] = 1.0
+    meta = {k: getattr(p, k) for k in ("theta_g_variant", "omega_source", "omega_overflow")}
+    return ProbabilityMap(probability=prob, counts=(prob > 0).astype(np.int64),
+                          theta_g_min=p.theta_g_min, theta_g_max=p.theta_g_max,
+                          omega_max=p.omega_max, n_theta=p.n_theta, m_omega=p.m_omega,
+                          metadata=meta)
+
+
+def test_fallback_walks_the_safe_point_with_the_motion_when_the_block_is_empty():
+    rec = sway_recording(seconds=3.0, rate_hz=RATE, rng=np.random.default_rng(9), bend_rad=0.0)
+    # all mass far away (θ_g = π/2, ω = 2.5): every 2×2 block near upright is empty
+    out = PSM(rate_hz=RATE, pmap=_one_node_map(33, 33)).run(rec)
+    assert out["fallback"].all()
+    # θ̃_s,k = θ̃_s,k−1 + Δθ_g,k from θ̃_s,0 = θ_g,0, so θ̃_s tracks θ_g (likewise ω)
+    assert np.allclose(out["theta_safe"], out["theta_g"], atol=1e-12)
+    assert np.allclose(out["omega_safe"], out["omega"], atol=1e-12)
+    assert (out["p_safe"] == 0.0).all() and (out["p_k"] == 0.0).all()
+
+
+def test_a_populated_block_gives_its_node():
+    rec = static_recording(seconds=1.0, rate_hz=RATE)
+    # upright at rest: u = 12.84, v = 0 → block rows 12..13, column 0; put the mass at (13, 0)
+    out = PSM(rate_hz=RATE, pmap=_one_node_map(13, 0)).run(rec)
+    assert not out["fallback"].any()
+    p = PSMParams()
+    node = p.theta_g_min + 13 * (p.theta_g_max - p.theta_g_min) / p.n_theta
+    assert np.allclose(out["theta_safe"], node) and np.allclose(out["omega_safe"], 0.0)
+    assert (out["p_safe"] == 1.0).all()

@@ -104,3 +104,15 @@ def test_force_direction_is_safe_and_bounded():
     # literal: sensor-frame a_m over a tiny ‖a_mg‖ is unbounded (kept for reproduction only)
     force_direction(np.array([0.01, 0.0, 0.0]), np.array([0.0, 0.0, 9.81]), 1e-3, True, tan_phi)
     assert tan_phi[2] == pytest.approx(981.0)
+
+
+@pytest.mark.parametrize("variant", ["consistent", "paper"])
+def test_kernel_gravity_is_the_pendulum_modules_gravity(variant):
+    from psm.model import _gravity
+    from psm.pendulum import PendulumModel, gravity_torque
+
+    model = PendulumModel.from_cylinder(m_b=20.0, l_b=0.2, r_b=0.25, variant=variant)
+    out = np.empty(3)
+    for roll, pitch in _random_angles(20, 5)[:, :2]:
+        _gravity(roll, pitch, model.as_array(), out)
+        assert np.allclose(out, gravity_torque(np.array([roll, pitch, 0.3]), model), atol=1e-12)
