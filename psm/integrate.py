@@ -65,7 +65,7 @@ class IntegratorConfig:
     """
 
     method: str = "ros2"
-    max_substep_s: float = 0.01
+    max_substep_s: float = 0.005
     first_substep_s: float = 0.0005
     substep_growth: float = 2.0
     pitch_limit_rad: float = math.radians(85.0)
