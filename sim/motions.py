@@ -1,0 +1,743 @@
+"""The motion script: bed to toilet as named segments, at a speed, with per-trial variability.
+
+``plan_motion(participant, speed, rng, dt=...)`` returns a :class:`MotionPlan`: reference arrays at
+the physics rate, computed once and vectorised, that the world (``sim.world``) feeds to MuJoCo:
+
+* the pelvis pose (position, quaternion) for the mocap body the pelvis is welded to;
+* the reference angle (rad) of every position actuator, in ``sim.names.ACTUATED_JOINTS`` order.
+
+Segments (DESIGN.md section 2; the paper's places 1-8): ``lying`` (1), ``get_up`` (1->2, lying to
+long sitting), ``rotate_out`` (2->3, turning to sit on the bed's edge), ``put_on_shoes`` (3->4),
+``stand_up`` (3->5), ``stand``, ``walk`` (5->7, through the door with an S-shaped turn and
+gait-induced trunk sway), ``turn`` (180 deg in place to face away from the toilet), ``sit_down``
+(7->8) and ``seated``.
+
+Every posture change is a minimum-jerk move (Flash and Hogan 1985) of one channel (a pelvis
+coordinate or a joint angle) over a fraction of its segment; the legs are solved by two-link
+inverse kinematics from scripted ankle targets, so the feet stay put on the floor or the mattress
+and step during the walk. Reference numbers (cited where used): sit-to-stand 1.3-2.1 s with peak
+trunk flexion 59 +/- 18 deg (older adults); walking trunk sway 6 +/- 2 deg roll and 7 +/- 2 deg
+pitch (ranges), step frequency about 1.8 Hz.
+
+Speeds scale every segment's nominal duration (``SPEED_FACTORS``) and the participant's ``tempo``
+scales it again; each segment then gets a log-normal jitter from the trial's ``"motion"`` stream.
+Scripted motions must stay safe at any speed: a segment is stretched, if needed, so that no
+angular channel is planned faster than ``MotionConfig.max_channel_rate_rad_s`` (below the normal
+forward-backward trunk peak of about 84 deg/s, Liu and Lockhart), and the walk is capped at
+``max_walk_speed_m_s``. So durations shrink from slow to fast but level off where that cap binds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sim import layout
+from sim import names as N
+from sim.participants import Participant
+
+SEGMENTS: tuple[str, ...] = (
+    "lying",
+    "get_up",
+    "rotate_out",
+    "put_on_shoes",
+    "stand_up",
+    "stand",
+    "walk",
+    "turn",
+    "sit_down",
+    "seated",
+)
+SPEED_FACTORS: dict[str, float] = {"slow": 1.5, "medium": 1.0, "fast": 0.65}
+SPEEDS: tuple[str, ...] = tuple(SPEED_FACTORS)
+
+# Peak-to-average speed ratio of a minimum-jerk move (15/8).
+_MINJERK_PEAK = 1.875
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Scripting constants (medium speed; s, m, rad).
+
+    Attributes:
+        nominal_durations_s: medium-speed duration of each segment except ``walk``
+            (whose duration follows from the path length and the walking speed), s.
+        duration_jitter: standard deviation of the log-normal factor on each duration.
+        max_channel_rate_rad_s: no angular channel is planned faster than this, rad/s.
+        walk_speed_m_s: medium walking speed (indoor, at night), m/s.
+        max_walk_speed_m_s: cap on the walking speed at any speed preset, m/s.
+        step_frequency_hz: medium step frequency, Hz (cadence ~ speed^0.5 away from medium).
+        sts_trunk_flexion_deg: (mean, sd) of the peak trunk flexion in sit-to-stand, deg.
+        walk_roll_range_deg: (mean, sd) of the trunk roll range while walking, deg.
+        walk_pitch_range_deg: (mean, sd) of the trunk pitch range while walking, deg.
+    """
+
+    nominal_durations_s: tuple[tuple[str, float], ...] = (
+        ("lying", 3.0),
+        ("get_up", 3.0),
+        ("rotate_out", 3.0),
+        ("put_on_shoes", 8.0),
+        ("stand_up", 1.67),
+        ("stand", 1.5),
+        ("turn", 3.0),
+        ("sit_down", 2.0),
+        ("seated", 3.0),
+    )
+    duration_jitter: float = 0.08
+    max_channel_rate_rad_s: float = 1.3
+    walk_speed_m_s: float = 0.8
+    max_walk_speed_m_s: float = 1.3
+    step_frequency_hz: float = 1.8
+    sts_trunk_flexion_deg: tuple[float, float] = (59.0, 10.0)
+    walk_roll_range_deg: tuple[float, float] = (6.0, 2.0)
+    walk_pitch_range_deg: tuple[float, float] = (7.0, 2.0)
+
+    def nominal_duration_s(self, segment: str) -> float:
+        return dict(self.nominal_durations_s)[segment]
+
+
+@dataclass(frozen=True)
+class SegmentSpan:
+    """One scripted segment: ``name`` over ``[start_s, end_s)``."""
+
+    name: str
+    start_s: float
+    end_s: float
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """Reference trajectories of one trial at the physics rate.
+
+    Attributes:
+        t: (N,) s, ``arange(N) * dt``.
+        ctrl: (N, nu) rad, reference angle of each actuator (``ACTUATED_JOINTS`` order).
+        pelvis_pos: (N, 3) m, pelvis target position, world frame.
+        pelvis_quat: (N, 4) pelvis target orientation (w, x, y, z), world from pelvis.
+        segments: the segments in order; together they cover ``[0, t[-1]]``.
+    """
+
+    t: np.ndarray
+    ctrl: np.ndarray
+    pelvis_pos: np.ndarray
+    pelvis_quat: np.ndarray
+    segments: tuple[SegmentSpan, ...]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
+
+    def segment_index(self, t: np.ndarray) -> np.ndarray:
+        """(len(t),) int: index into ``segments`` of each time ``t`` (s)."""
+        starts = np.array([s.start_s for s in self.segments])
+        return np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
+
+    def span(self, name: str) -> SegmentSpan:
+        for s in self.segments:
+            if s.name == name:
+                return s
+        raise KeyError(f"segment must be one of {', '.join(SEGMENTS)}; got {name!r}")
+
+
+# ------------------------------------------------------------------------------------------
+# Small pure helpers.
+
+
+def minjerk(u: np.ndarray) -> np.ndarray:
+    """Minimum-jerk position profile 10u^3 - 15u^4 + 6u^5 on u clipped to [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def smooth_trapezoid(u: np.ndarray, ramp: float) -> np.ndarray:
+    """Position profile, 0 -> 1 on [0, 1], of a velocity that rises (minimum-jerk shape) over
+    ``ramp``, holds and falls over ``ramp``; its peak velocity is 1 / (1 - ramp) times the mean."""
+    u = np.clip(u, 0.0, 1.0)
+
+    def rise(x: np.ndarray) -> np.ndarray:  # integral of the minimum-jerk profile, times ramp
+        x = np.clip(x, 0.0, 1.0)
+        return ramp * x**4 * (2.5 - 3.0 * x + x * x)
+
+    area = 1.0 - ramp
+    pos = rise(u / ramp) + np.clip(u - ramp, 0.0, 1.0 - 2 * ramp)
+    pos += np.where(u > 1.0 - ramp, ramp * 0.5 - rise((1.0 - u) / ramp), 0.0)
+    return pos / area
+
+
+def _rz(yaw: np.ndarray) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    out = np.zeros((*np.shape(yaw), 3, 3))
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = c, -s, s, c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# Participant geometry (scaled numbers of models/humanoid.xml).
+
+
+@dataclass(frozen=True)
+class BodyGeometry:
+    """Lengths of the scaled humanoid that the script needs, m."""
+
+    scale: float
+    hip_half_width: float
+    thigh: float
+    shank: float
+    ankle_height: float
+    seat_clearance: float  # hip centre above the seat surface when seated (thigh radius)
+    lying_clearance: float  # hip centre above the mattress when supine (pelvis half depth)
+    hip_to_head: float  # hip centre to head centre when upright
+    stand_hip_height: float
+
+    @staticmethod
+    def of(participant: Participant) -> BodyGeometry:
+        s = participant.length_scale
+        thigh, shank, ankle = 0.42875 * s, 0.4305 * s, 0.06825 * s
+        return BodyGeometry(
+            scale=s,
+            hip_half_width=0.085 * s,
+            thigh=thigh,
+            shank=shank,
+            ankle_height=ankle,
+            seat_clearance=0.077 * s,
+            lying_clearance=0.112 * s,
+            hip_to_head=0.70 * s,
+            # Soft knees: the ankle-hip distance is 98.5 % of the leg length (knee ~20 deg).
+            stand_hip_height=ankle + 0.985 * (thigh + shank),
+        )
+
+
+# ------------------------------------------------------------------------------------------
+# Channel arrays: a segment moves channels from their values at its start.
+
+_POSE = ("px", "py", "pz", "yaw", "pitch", "roll")
+_UPPER = N.ACTUATED_JOINTS[:10]
+_FEET = ("lax", "lay", "laz", "rax", "ray", "raz", "ltoe", "rtoe")
+CHANNELS: tuple[str, ...] = (*_POSE, *_UPPER, *_FEET)
+
+
+@dataclass(frozen=True)
+class _Move:
+    channel: str
+    target: float
+    u0: float
+    u1: float
+
+
+# The trunk's rotation about each axis is the pelvis's plus the lumbar joint's.
+_TRUNK_AXES = (("pitch", N.LUMBAR_FLEXION), ("roll", N.LUMBAR_LATERAL), ("yaw", N.LUMBAR_ROTATION))
+
+
+def _moves_min_duration(moves: list[_Move], start: dict[str, float], cap: float) -> float:
+    """Shortest duration (s) at which the planned trunk rotation rate about no axis (pelvis plus
+    lumbar channels together) exceeds ``cap`` (rad/s)."""
+    u = np.linspace(0.0, 1.0, 401)
+    ch = _apply_moves(moves, start, u)
+    need = 0.0
+    for axis in _TRUNK_AXES:
+        angle = ch[axis[0]] + ch[axis[1]]
+        need = max(need, float(np.max(np.abs(np.diff(angle)))) / (u[1] - u[0]) / cap)
+    return need
+
+
+def _apply_moves(moves: list[_Move], start: dict[str, float], u: np.ndarray) -> dict:
+    """Channel arrays over local normalised time ``u`` in [0, 1] (sequential moves per channel)."""
+    out = {ch: np.full(u.shape, v) for ch, v in start.items()}
+    value = dict(start)
+    for mv in moves:
+        delta = mv.target - value[mv.channel]
+        value[mv.channel] = mv.target
+        out[mv.channel] = out[mv.channel] + delta * minjerk((u - mv.u0) / (mv.u1 - mv.u0))
+    return out
+
+
+@dataclass(frozen=True)
+class _SegmentScript:
+    """What a segment does: its duration and how it fills the channel arrays."""
+
+    duration_s: float
+    fill: Callable[[np.ndarray], dict]  # local times (s) -> channel arrays
+
+
+def _heading_to_world(px, py, yaw, rel_x, rel_y):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return px + c * rel_x - s * rel_y, py + s * rel_x + c * rel_y
+
+
+def _feet_from_heading(ch: dict, rel_x, half_width, z, toe) -> None:
+    """Set both ankle targets from pelvis-heading-frame offsets (forward ``rel_x``, +/- lateral)."""
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        x, y = _heading_to_world(ch["px"], ch["py"], ch["yaw"], rel_x, sign * half_width)
+        ch[f"{side}ax"], ch[f"{side}ay"], ch[f"{side}az"] = x, y, np.broadcast_to(z, x.shape)
+        ch[f"{side}toe"] = np.broadcast_to(toe, x.shape)
+
+
+def _arms(shoulder_flexion: float, abduction: float, elbow: float, u0: float, u1: float):
+    return [
+        _Move(N.side_joint(side, j), np.radians(v), u0, u1)
+        for side in N.SIDES
+        for j, v in zip(N.ARM_JOINTS, (shoulder_flexion, abduction, elbow), strict=True)
+    ]
+
+
+class _Scripter:
+    """Builds the segments one after another (state = channel values at the current time)."""
+
+    def __init__(self, participant: Participant, speed: str, rng: np.random.Generator,
+                 config: MotionConfig) -> None:
+        self.geo = BodyGeometry.of(participant)
+        self.rng = rng
+        self.cfg = config
+        self.time_factor = SPEED_FACTORS[speed] * participant.tempo
+        g = self.geo
+        # Lying supine along the bed, head on the pillow at x = -0.78 m.
+        self.x_lying = -0.78 + g.hip_to_head
+        self.z_lying = layout.MATTRESS_TOP_Z + g.lying_clearance
+        self.z_bed_seat = layout.MATTRESS_TOP_Z + g.seat_clearance
+        self.y_bed_edge = layout.BED_CENTER_XY[1] - layout.BED_SIZE_XY[1] / 2
+
+    def duration(self, segment: str, moves: list[_Move], start: dict[str, float]) -> float:
+        nominal = self.cfg.nominal_duration_s(segment) * self.time_factor
+        jitter = float(np.exp(self.rng.normal(0.0, self.cfg.duration_jitter)))
+        floor = _moves_min_duration(moves, start, self.cfg.max_channel_rate_rad_s)
+        return max(nominal * jitter, floor)
+
+    def moving(self, segment: str, start: dict, moves: list[_Move],
+               extra: Callable[[dict, np.ndarray, float], None] | None = None) -> _SegmentScript:
+        """A segment made of moves, and optionally ``extra(channels, local_t, duration)``."""
+        T = self.duration(segment, moves, start)
+
+        def fill(t_local: np.ndarray) -> dict:
+            ch = _apply_moves(moves, start, t_local / T)
+            if extra is not None:
+                extra(ch, t_local, T)
+            return ch
+
+        return _SegmentScript(T, fill)
+
+    # -- the segments -------------------------------------------------------------------
+
+    def initial_state(self) -> dict[str, float]:
+        g = self.geo
+        st = dict.fromkeys(CHANNELS, 0.0)
+        st.update(px=self.x_lying, py=layout.BED_CENTER_XY[1], pz=self.z_lying,
+                  pitch=np.radians(-90.0))
+        st[N.NECK_FLEXION] = np.radians(10.0)
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            st[N.side_joint(side, "shoulder_abduction")] = np.radians(8.0)
+            st[N.side_joint(side, "elbow")] = np.radians(10.0)
+            k = side[0]
+            st[f"{k}ax"] = self.x_lying + 0.995 * (g.thigh + g.shank)
+            st[f"{k}ay"] = st["py"] + sign * g.hip_half_width
+            st[f"{k}az"] = self.z_lying
+            st[f"{k}toe"] = np.radians(70.0)
+        return st
+
+    def lying(self, st: dict) -> _SegmentScript:
+        def breathe(ch, t, T):  # slow breathing and a little restlessness
+            ch[N.LUMBAR_FLEXION] = ch[N.LUMBAR_FLEXION] + np.radians(1.0) * np.sin(
+                2 * np.pi * 0.25 * t)
+
+        return self.moving("lying", st, [], breathe)
+
+    def get_up(self, st: dict) -> _SegmentScript:
+        flex = np.radians(self.rng.normal(35.0, 5.0))
+        moves = [
+            _Move("pitch", np.radians(-8.0), 0.05, 0.95),
+            _Move("pz", self.z_bed_seat, 0.3, 0.95),
+            _Move("px", st["px"] + 0.05 * self.geo.scale, 0.1, 0.95),
+            _Move(N.LUMBAR_FLEXION, flex, 0.0, 0.5),
+            _Move(N.LUMBAR_FLEXION, np.radians(8.0), 0.5, 1.0),
+            _Move(N.NECK_FLEXION, np.radians(35.0), 0.0, 0.45),
+            _Move(N.NECK_FLEXION, np.radians(5.0), 0.45, 1.0),
+            *_arms(35.0, 12.0, 30.0, 0.0, 0.5),
+            *_arms(10.0, 12.0, 20.0, 0.5, 1.0),
+            _Move("ltoe", np.radians(85.0), 0.2, 0.9),
+            _Move("rtoe", np.radians(85.0), 0.2, 0.9),
+        ]
+        return self.moving("get_up", st, moves)
+
+    def rotate_out(self, st: dict) -> _SegmentScript:
+        g = self.geo
+        y_seat = self.y_bed_edge + 0.09 * g.scale
+        rel_end = 0.40 * g.scale
+        moves = [
+            _Move("yaw", np.radians(-90.0), 0.1, 0.9),
+            _Move("px", st["px"] + 0.25 * g.scale, 0.1, 0.9),
+            _Move("py", y_seat, 0.1, 0.9),
+            _Move("pitch", 0.0, 0.1, 0.9),
+            _Move(N.LUMBAR_ROTATION, np.radians(-12.0), 0.0, 0.5),
+            _Move(N.LUMBAR_ROTATION, 0.0, 0.5, 1.0),
+            _Move(N.LUMBAR_FLEXION, np.radians(5.0), 0.0, 1.0),
+            *_arms(10.0, 25.0, 25.0, 0.0, 0.4),
+            *_arms(5.0, 10.0, 15.0, 0.6, 1.0),
+        ]
+        leg = 0.995 * (g.thigh + g.shank)
+        floor_rel = g.ankle_height + 0.002 - self.z_bed_seat
+
+        def legs(ch, t, T):
+            u = t / T
+            # The legs swing round above the mattress (knees up), then drop over the edge.
+            rel_x = leg + (rel_end - leg) * minjerk((u - 0.1) / 0.6)
+            lift = 0.05 * g.scale * np.sin(np.pi * np.clip((u - 0.05) / 0.6, 0, 1))
+            rel_z = lift + (floor_rel - 0.0) * minjerk((u - 0.5) / 0.45)
+            z0 = st["laz"] - st["pz"]  # ankles at hip height on the mattress
+            rel_z = rel_z + z0 * (1.0 - minjerk((u - 0.5) / 0.45))
+            toe = np.radians(85.0) + np.radians(-85.0) * minjerk((u - 0.5) / 0.45)
+            _feet_from_heading(ch, rel_x, g.hip_half_width * (1 + 0.3 * minjerk(u)),
+                               ch["pz"] + rel_z, toe)
+
+        return self.moving("rotate_out", st, moves, legs)
+
+    def put_on_shoes(self, st: dict) -> _SegmentScript:
+        g = self.geo
+        lumbar = np.radians(self.rng.normal(55.0, 4.0))
+        pelvis = np.radians(self.rng.normal(25.0, 3.0))
+        moves = [
+            _Move("pitch", pelvis, 0.0, 0.3),
+            _Move(N.LUMBAR_FLEXION, lumbar, 0.0, 0.3),
+            _Move(N.NECK_FLEXION, np.radians(15.0), 0.0, 0.3),
+            *_arms(np.degrees(lumbar + pelvis) + 5.0, 10.0, 15.0, 0.0, 0.3),
+            _Move(N.LUMBAR_ROTATION, np.radians(12.0), 0.3, 0.38),
+            _Move(N.LUMBAR_LATERAL, np.radians(-5.0), 0.3, 0.38),
+            _Move(N.LUMBAR_ROTATION, np.radians(-12.0), 0.48, 0.58),
+            _Move(N.LUMBAR_LATERAL, np.radians(5.0), 0.48, 0.58),
+            _Move(N.LUMBAR_ROTATION, 0.0, 0.66, 0.72),
+            _Move(N.LUMBAR_LATERAL, 0.0, 0.66, 0.72),
+            _Move("pitch", 0.0, 0.72, 1.0),
+            _Move(N.LUMBAR_FLEXION, np.radians(5.0), 0.72, 1.0),
+            _Move(N.NECK_FLEXION, np.radians(5.0), 0.72, 1.0),
+            *_arms(5.0, 8.0, 15.0, 0.72, 1.0),
+        ]
+        rel0 = 0.40 * g.scale
+        rel1 = 0.32 * g.scale  # feet drawn back under the knees, ready to stand
+
+        def hands_and_feet(ch, t, T):
+            u = t / T
+            work = np.sin(np.pi * np.clip((u - 0.3) / 0.42, 0, 1)) ** 2
+            for side in N.SIDES:  # tying: elbows and shoulders work at ~1.5 Hz
+                ch[N.side_joint(side, "elbow")] = ch[N.side_joint(side, "elbow")] + np.radians(
+                    12.0) * work * np.sin(2 * np.pi * 1.5 * t)
+            rel_x = rel0 + (rel1 - rel0) * minjerk((u - 0.75) / 0.25)
+            z = np.full(u.shape, g.ankle_height + 0.002)
+            _feet_from_heading(ch, rel_x, g.hip_half_width * 1.3, z, 0.0)
+
+        return self.moving("put_on_shoes", st, moves, hands_and_feet)
+
+    def _stand_from_seat(self, segment: str, st: dict, forward: float) -> _SegmentScript:
+        """Sit-to-stand: lean (0-45 %), seat-off near 38 %, rise and extend (Schenkman 1990)."""
+        g = self.geo
+        peak = np.radians(self.rng.normal(*self.cfg.sts_trunk_flexion_deg))
+        peak = float(np.clip(peak, np.radians(35.0), np.radians(80.0)))
+        fx, fy = _heading_to_world(0.0, 0.0, st["yaw"], forward, 0.0)
+        moves = [
+            _Move("pitch", 0.55 * peak, 0.0, 0.45),
+            _Move(N.LUMBAR_FLEXION, 0.45 * peak, 0.0, 0.45),
+            _Move("pitch", 0.0, 0.45, 1.0),
+            _Move(N.LUMBAR_FLEXION, np.radians(2.0), 0.45, 1.0),
+            _Move(N.NECK_FLEXION, np.radians(-10.0), 0.0, 0.45),
+            _Move(N.NECK_FLEXION, 0.0, 0.45, 1.0),
+            _Move("px", st["px"] + fx, 0.0, 1.0),
+            _Move("py", st["py"] + fy, 0.0, 1.0),
+            _Move("pz", g.stand_hip_height, 0.38, 1.0),
+            *_arms(35.0, 8.0, 25.0, 0.0, 0.45),
+            *_arms(0.0, 6.0, 12.0, 0.45, 1.0),
+        ]
+        return self.moving(segment, st, moves)
+
+    def stand_up(self, st: dict) -> _SegmentScript:
+        return self._stand_from_seat("stand_up", st, 0.32 * self.geo.scale)
+
+    def stand(self, st: dict) -> _SegmentScript:
+        def sway(ch, t, T):  # quiet standing: ~0.5 deg postural sway near 0.3 Hz
+            ch[N.LUMBAR_FLEXION] = ch[N.LUMBAR_FLEXION] + np.radians(0.5) * np.sin(
+                2 * np.pi * 0.3 * t)
+
+        return self.moving("stand", st, [], sway)
+
+    def walk(self, st: dict) -> _SegmentScript:
+        return _walk_script(self, st)
+
+    def turn(self, st: dict) -> _SegmentScript:
+        return _turn_script(self, st)
+
+    def sit_down(self, st: dict) -> _SegmentScript:
+        g = self.geo
+        peak = np.radians(self.rng.normal(40.0, 5.0))
+        moves = [
+            _Move("pitch", 0.6 * peak, 0.0, 0.5),
+            _Move(N.LUMBAR_FLEXION, 0.4 * peak, 0.0, 0.5),
+            _Move("pitch", np.radians(4.0), 0.5, 1.0),
+            _Move(N.LUMBAR_FLEXION, np.radians(6.0), 0.5, 1.0),
+            _Move("py", _toilet_hip_y(), 0.05, 0.9),
+            _Move("pz", layout.TOILET_SEAT_Z + g.seat_clearance, 0.1, 0.95),
+            *_arms(30.0, 10.0, 25.0, 0.0, 0.5),
+            *_arms(8.0, 10.0, 30.0, 0.5, 1.0),
+        ]
+        return self.moving("sit_down", st, moves)
+
+    def seated(self, st: dict) -> _SegmentScript:
+        def breathe(ch, t, T):
+            ch[N.LUMBAR_FLEXION] = ch[N.LUMBAR_FLEXION] + np.radians(0.8) * np.sin(
+                2 * np.pi * 0.25 * t)
+
+        return self.moving("seated", st, [], breathe)
+
+
+def _toilet_hip_y() -> float:
+    """Seated hip centre on the toilet, just behind the seat's centre (m, world y)."""
+    return layout.TOILET_SEAT_XY[1] - 0.03
+
+
+def _toilet_stand_y(geo: BodyGeometry) -> float:
+    """Where the pelvis stands, facing north, before sitting down (m, world y)."""
+    return _toilet_hip_y() + 0.32 * geo.scale
+
+
+# ------------------------------------------------------------------------------------------
+# Walking and turning: footsteps along a path.
+
+
+def _walk_path(start_xy: np.ndarray, end_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense path (M, 2) and arc length (M,) from the bed to the door and on to the toilet.
+
+    A cubic Hermite curve from ``start_xy`` heading south to the door centre heading south (an
+    S-shaped turn through the bedroom), then a straight line to ``end_xy``.
+    """
+    door = np.array([np.mean(layout.DOOR_X), layout.DOOR_WALL_Y])
+    tangent = np.array([0.0, -1.0]) * 1.6 * np.linalg.norm(door - start_xy)
+    u = np.linspace(0.0, 1.0, 400)[:, None]
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    curve = h00 * start_xy + h10 * tangent + h01 * door + h11 * tangent
+    line = door + (end_xy - door) * np.linspace(0.0, 1.0, 100)[1:, None]
+    pts = np.vstack([curve, line])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return pts, arc
+
+
+def _walk_script(sc: _Scripter, st: dict) -> _SegmentScript:
+    g, cfg, rng = sc.geo, sc.cfg, sc.rng
+    start = np.array([st["px"], st["py"]])
+    end = np.array([layout.TOILET_SEAT_XY[0], _toilet_stand_y(g) + 0.20 * g.scale])
+    pts, arc = _walk_path(start, end)
+    length = float(arc[-1])
+    jitter = float(np.exp(rng.normal(0.0, cfg.duration_jitter)))
+    speed = min(cfg.walk_speed_m_s / (sc.time_factor * jitter), cfg.max_walk_speed_m_s)
+    cadence = cfg.step_frequency_hz * (speed / cfg.walk_speed_m_s) ** 0.5
+    n_steps = max(2, round(length / (speed / cadence)))
+    step = length / n_steps
+    ramp_s = 0.8  # gait initiation / termination, s
+    T = length / speed + ramp_s
+    ramp = ramp_s / T
+    roll_range = np.radians(max(1.0, rng.normal(*cfg.walk_roll_range_deg)))
+    pitch_range = np.radians(max(1.0, rng.normal(*cfg.walk_pitch_range_deg)))
+    arm_swing = np.radians(rng.normal(15.0, 3.0))
+
+    def fill(t_local: np.ndarray) -> dict:
+        u = t_local / T
+        sigma = length * smooth_trapezoid(u, ramp)  # arc position of the pelvis, m
+        gait = minjerk(u / ramp) * minjerk((1.0 - u) / ramp)  # speed / cruising speed
+        xy = np.column_stack([np.interp(sigma, arc, pts[:, k]) for k in range(2)])
+        d = np.gradient(pts, axis=0)
+        heading_pts = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+        yaw = np.interp(sigma, arc, heading_pts)
+        ch = {c: np.full(u.shape, st[c]) for c in CHANNELS}
+        phase = np.pi * sigma / step  # one step per pi
+        lateral = -0.022 * g.scale * gait * np.cos(phase)  # pelvis over the stance foot
+        ch["px"] = xy[:, 0] - np.sin(yaw) * lateral
+        ch["py"] = xy[:, 1] + np.cos(yaw) * lateral
+        ch["pz"] = st["pz"] - 0.012 * g.scale * gait * (1 - np.cos(2 * phase)) / 2
+        ch["yaw"] = yaw
+        ch["roll"] = -0.3 * roll_range / 2 * gait * np.cos(phase)
+        ch["pitch"] = np.radians(3.0) * gait
+        ch[N.LUMBAR_LATERAL] = 0.7 * roll_range / 2 * gait * np.cos(phase)
+        ch[N.LUMBAR_FLEXION] = st[N.LUMBAR_FLEXION] + gait * (
+            np.radians(2.0) + pitch_range / 2 * np.sin(2 * phase))
+        ch[N.LUMBAR_ROTATION] = np.radians(3.0) * gait * np.sin(phase)
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            sh = N.side_joint(side, "shoulder_flexion")
+            ch[sh] = st[sh] - sign * arm_swing * gait * np.sin(phase)
+        # Footsteps: left swings while sigma in [0, 0.5 step], right [0.5, 1.5], left [1.5, 2.5]...
+        for side, sign, first in (("l", 1.0, 0), ("r", -1.0, 1)):
+            foot_arc = _foot_arc(sigma, step, n_steps, first)
+            lift = _swing_lift(sigma, step, n_steps, first) * 0.06 * g.scale
+            fx = np.interp(foot_arc, arc, pts[:, 0])
+            fy = np.interp(foot_arc, arc, pts[:, 1])
+            fyaw = np.interp(foot_arc, arc, heading_pts)
+            ch[f"{side}ax"] = fx - np.sin(fyaw) * sign * g.hip_half_width
+            ch[f"{side}ay"] = fy + np.cos(fyaw) * sign * g.hip_half_width
+            ch[f"{side}az"] = g.ankle_height + 0.002 + lift
+            ch[f"{side}toe"] = np.radians(10.0) * lift / (0.06 * g.scale)
+        return ch
+
+    return _SegmentScript(T, fill)
+
+
+def _step_windows(step: float, n_steps: int, first: int) -> list[tuple[float, float, float, float]]:
+    """(sigma0, sigma1, foot_from, foot_to) of every swing of one foot (arc positions, m).
+
+    Steps alternate left (k odd) and right (k even); step k lands the foot at k * step and swings
+    while the pelvis goes from (k - 1.5) to (k - 0.5) steps; the last foot closes alongside.
+    """
+    length = n_steps * step
+    wins = []
+    for k in range(1, n_steps + 1):
+        if (k - 1) % 2 != first:
+            continue
+        s0 = 0.0 if k == 1 else (k - 1.5) * step
+        s1 = (k - 0.5) * step
+        wins.append((s0, s1, max(0.0, (k - 2) * step), k * step))
+    # The closing step of the trailing foot.
+    if (n_steps % 2) == first:
+        wins.append((length - 0.5 * step, length, (n_steps - 1) * step, length))
+    return wins
+
+
+def _foot_arc(sigma: np.ndarray, step: float, n_steps: int, first: int) -> np.ndarray:
+    pos = np.zeros_like(sigma)
+    for s0, s1, a, b in _step_windows(step, n_steps, first):
+        pos = np.where(sigma >= s0, a + (b - a) * minjerk((sigma - s0) / (s1 - s0)), pos)
+    return pos
+
+
+def _swing_lift(sigma: np.ndarray, step: float, n_steps: int, first: int) -> np.ndarray:
+    lift = np.zeros_like(sigma)
+    for s0, s1, _, _ in _step_windows(step, n_steps, first):
+        inside = (sigma >= s0) & (sigma <= s1)
+        lift = np.where(inside, np.sin(np.pi * (sigma - s0) / (s1 - s0)) ** 2, lift)
+    return lift
+
+
+def _turn_script(sc: _Scripter, st: dict) -> _SegmentScript:
+    """Turn 180 deg to the left in place with four steps, backing up to the toilet."""
+    g = sc.geo
+    yaw0, yaw1 = st["yaw"], st["yaw"] + np.pi
+    y1 = _toilet_stand_y(g)
+    ramp = 0.25
+    peak_rate = (yaw1 - yaw0) / (1 - ramp)  # rad per unit u
+    T = max(sc.duration("turn", [], st), peak_rate / sc.cfg.max_channel_rate_rad_s)
+    n = 4
+
+    def fill(t_local: np.ndarray) -> dict:
+        u = t_local / T
+        ch = {c: np.full(u.shape, st[c]) for c in CHANNELS}
+        prof = smooth_trapezoid(u, ramp)
+        ch["yaw"] = yaw0 + (yaw1 - yaw0) * prof
+        ch["py"] = st["py"] + (y1 - st["py"]) * minjerk(u)
+        ch[N.LUMBAR_ROTATION] = np.radians(8.0) * np.sin(np.pi * u)  # lead with the trunk
+        for side, sign, first in (("l", 1.0, 0), ("r", -1.0, 1)):
+            px, py = st[f"{side}ax"], st[f"{side}ay"]  # where the foot stands before each step
+            x, y = np.full(u.shape, px), np.full(u.shape, py)
+            lift = np.zeros(u.shape)
+            for j in range(first, n, 2):  # step j lands at the pose of u = (j + 1) / n
+                u0, u1 = j / n, (j + 1) / n
+                land_yaw = yaw0 + (yaw1 - yaw0) * float(smooth_trapezoid(np.array(u1), ramp))
+                land_y = st["py"] + (y1 - st["py"]) * float(minjerk(np.array(u1)))
+                tx, ty = _heading_to_world(st["px"], land_y, land_yaw, 0.0, sign * g.hip_half_width)
+                w = minjerk((u - u0) / (u1 - u0))
+                x = np.where(u >= u0, px + (tx - px) * w, x)
+                y = np.where(u >= u0, py + (ty - py) * w, y)
+                px, py = tx, ty
+                inside = (u >= u0) & (u <= u1)
+                lift = np.where(inside, np.sin(np.pi * (u - u0) / (u1 - u0)) ** 2, lift)
+            ch[f"{side}ax"], ch[f"{side}ay"] = x, y
+            ch[f"{side}az"] = g.ankle_height + 0.002 + 0.04 * g.scale * lift
+        return ch
+
+    return _SegmentScript(T, fill)
+
+
+# ------------------------------------------------------------------------------------------
+# Legs: two-link inverse kinematics (vectorised).
+
+
+def leg_ik(
+    hip_w: np.ndarray, pelvis_rot: np.ndarray, pelvis_pitch: np.ndarray, ankle_w: np.ndarray,
+    toe_up: np.ndarray, *, thigh: float, shank: float, side_sign: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Hip flexion, hip abduction, knee flexion, ankle dorsiflexion (rad) that put the ankle at
+    ``ankle_w`` (N, 3, world) from the hip at ``hip_w`` (N, 3) with the pelvis at ``pelvis_rot``
+    (N, 3, 3, world from pelvis; its forward tilt ``pelvis_pitch``, rad), and tilt the foot's toe up by ``toe_up`` (rad) in the pelvis's
+    sagittal plane. ``side_sign`` is +1 left, -1 right. Out-of-reach targets are approached along
+    the line to them (the leg straightens towards them).
+    """
+    p = np.einsum("nji,nj->ni", pelvis_rot, ankle_w - hip_w)  # pelvis frame
+    d = np.linalg.norm(p, axis=1)
+    d_clip = np.clip(d, abs(thigh - shank) + 1e-3, 0.9995 * (thigh + shank))
+    p = p * (d_clip / np.maximum(d, 1e-9))[:, None]
+    cos_k = (thigh**2 + shank**2 - d_clip**2) / (2 * thigh * shank)
+    knee = np.pi - np.arccos(np.clip(cos_k, -1.0, 1.0))
+    reach = thigh + shank * np.cos(knee)  # the leg's extent along the thigh-frame -z
+    abd = np.arcsin(np.clip(p[:, 1] / reach, -1.0, 1.0))
+    qx = -shank * np.sin(knee)
+    qz = -reach * np.cos(abd)
+    hip = np.arctan2(p[:, 0], -p[:, 2]) - np.arctan2(qx, -qz)
+    ankle = toe_up - (hip - pelvis_pitch - knee)
+    return hip, side_sign * abd, knee, ankle
+
+
+# ------------------------------------------------------------------------------------------
+
+
+def plan_motion(
+    participant: Participant, speed: str, rng: np.random.Generator, *, dt: float,
+    config: MotionConfig | None = None,
+) -> MotionPlan:
+    """The reference trajectories of one trial, sampled every ``dt`` seconds (the physics step)."""
+    if speed not in SPEED_FACTORS:
+        raise ValueError(f"speed must be one of {', '.join(SPEEDS)}; got {speed!r}")
+    cfg = config or MotionConfig()
+    sc = _Scripter(participant, speed, rng, cfg)
+    state = sc.initial_state()
+    pieces: list[dict] = []
+    spans: list[SegmentSpan] = []
+    t0 = 0.0
+    for name in SEGMENTS:
+        script = getattr(sc, name)(state)
+        # Local sample times: the global grid points inside [t0, t0 + T).
+        i0, i1 = round(t0 / dt), round((t0 + script.duration_s) / dt)
+        t_local = np.arange(i0, i1) * dt - t0
+        ch = script.fill(t_local)
+        end = script.fill(np.array([script.duration_s]))
+        state = {c: float(np.asarray(end[c]).reshape(-1)[-1]) for c in CHANNELS}
+        pieces.append({c: np.broadcast_to(ch[c], t_local.shape) for c in CHANNELS})
+        spans.append(SegmentSpan(name, i0 * dt, i1 * dt))
+        t0 = i1 * dt
+    final = {c: np.array([state[c]]) for c in CHANNELS}
+    pieces.append(final)
+    ch = {c: np.concatenate([p[c] for p in pieces]) for c in CHANNELS}
+    n = ch["px"].shape[0]
+    t = np.arange(n) * dt
+    return _assemble(ch, t, tuple(spans), sc.geo)
+
+
+def _assemble(ch: dict, t: np.ndarray, spans: tuple[SegmentSpan, ...],
+              geo: BodyGeometry) -> MotionPlan:
+    n = t.shape[0]
+    euler = np.column_stack([ch["yaw"], ch["pitch"], ch["roll"]])
+    rot = Rotation.from_euler("ZYX", euler)
+    mats = rot.as_matrix()
+    pelvis_pos = np.column_stack([ch["px"], ch["py"], ch["pz"]])
+    ctrl = np.zeros((n, len(N.ACTUATED_JOINTS)))
+    col = {name: i for i, name in enumerate(N.ACTUATED_JOINTS)}
+    for name in _UPPER:
+        ctrl[:, col[name]] = ch[name]
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        k = side[0]
+        hip_w = pelvis_pos + mats[:, :, 1] * sign * geo.hip_half_width
+        ankle_w = np.column_stack([ch[f"{k}ax"], ch[f"{k}ay"], ch[f"{k}az"]])
+        q = leg_ik(hip_w, mats, ch["pitch"], ankle_w, ch[f"{k}toe"], thigh=geo.thigh, shank=geo.shank,
+                   side_sign=sign)
+        for j, v in zip(N.LEG_JOINTS, q, strict=True):
+            ctrl[:, col[N.side_joint(side, j)]] = v
+    quat = rot.as_quat(scalar_first=True)
+    return MotionPlan(t=t, ctrl=ctrl, pelvis_pos=pelvis_pos, pelvis_quat=quat, segments=spans)
