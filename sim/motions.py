@@ -21,10 +21,12 @@ pitch (ranges), step frequency about 1.8 Hz.
 
 Speeds scale every segment's nominal duration (``SPEED_FACTORS``) and the participant's ``tempo``
 scales it again; each segment then gets a log-normal jitter from the trial's ``"motion"`` stream.
-Scripted motions must stay safe at any speed: a segment is stretched, if needed, so that no
-angular channel is planned faster than ``MotionConfig.max_channel_rate_rad_s`` (below the normal
-forward-backward trunk peak of about 84 deg/s, Liu and Lockhart), and the walk is capped at
-``max_walk_speed_m_s``. So durations shrink from slow to fast but level off where that cap binds.
+Scripted motions must stay safe at any speed: a segment is stretched, if needed, so that the
+planned trunk rotation rate about no axis exceeds ``MotionConfig.max_trunk_rate_rad_s`` of the
+speed (1.6 / 2.0 / 2.4 rad/s; safe daily activities stay below about 3.1 rad/s, Bourke and Lyons
+2008, and the physics adds a little on top of the plan), and the walk is capped at
+``max_walk_speed_m_s``. Because the cap rises with the speed, durations still shrink from slow to
+fast where it binds.
 """
 
 from __future__ import annotations
@@ -66,7 +68,8 @@ class MotionConfig:
         nominal_durations_s: medium-speed duration of each segment except ``walk``
             (whose duration follows from the path length and the walking speed), s.
         duration_jitter: standard deviation of the log-normal factor on each duration.
-        max_channel_rate_rad_s: no angular channel is planned faster than this, rad/s.
+        max_trunk_rate_rad_s: per speed, the planned trunk rotation rate about any axis
+            (pelvis + lumbar channels) never exceeds this, rad/s.
         walk_speed_m_s: medium walking speed (indoor, at night), m/s.
         max_walk_speed_m_s: cap on the walking speed at any speed preset, m/s.
         step_frequency_hz: medium step frequency, Hz (cadence ~ speed^0.5 away from medium).
@@ -87,7 +90,8 @@ class MotionConfig:
         ("seated", 3.0),
     )
     duration_jitter: float = 0.08
-    max_channel_rate_rad_s: float = 1.3
+    max_trunk_rate_rad_s: tuple[tuple[str, float], ...] = (
+        ("slow", 1.6), ("medium", 2.0), ("fast", 2.4))
     walk_speed_m_s: float = 0.8
     max_walk_speed_m_s: float = 1.3
     step_frequency_hz: float = 1.8
@@ -122,6 +126,10 @@ class MotionPlan:
         pelvis_pos: (N, 3) m, pelvis target position, world frame.
         pelvis_quat: (N, 4) pelvis target orientation (w, x, y, z), world from pelvis.
         segments: the segments in order; together they cover ``[0, t[-1]]``.
+        ankle_w: (N, 2, 3) m, scripted ankle targets (left, right), world frame.
+        toe_up: (N, 2) rad, scripted foot pitch (toe up) in the pelvis's sagittal plane.
+        pelvis_pitch: (N,) rad, the pelvis's forward tilt (the ``pitch`` of its Euler angles).
+        geometry: the participant's body lengths the legs were solved with.
     """
 
     t: np.ndarray
@@ -129,6 +137,10 @@ class MotionPlan:
     pelvis_pos: np.ndarray
     pelvis_quat: np.ndarray
     segments: tuple[SegmentSpan, ...]
+    ankle_w: np.ndarray
+    toe_up: np.ndarray
+    pelvis_pitch: np.ndarray
+    geometry: BodyGeometry
 
     @property
     def duration_s(self) -> float:
@@ -297,6 +309,7 @@ class _Scripter:
         self.rng = rng
         self.cfg = config
         self.time_factor = SPEED_FACTORS[speed] * participant.tempo
+        self.rate_cap = dict(config.max_trunk_rate_rad_s)[speed]
         g = self.geo
         # Lying supine along the bed, head on the pillow at x = -0.78 m.
         self.x_lying = -0.78 + g.hip_to_head
@@ -307,7 +320,7 @@ class _Scripter:
     def duration(self, segment: str, moves: list[_Move], start: dict[str, float]) -> float:
         nominal = self.cfg.nominal_duration_s(segment) * self.time_factor
         jitter = float(np.exp(self.rng.normal(0.0, self.cfg.duration_jitter)))
-        floor = _moves_min_duration(moves, start, self.cfg.max_channel_rate_rad_s)
+        floor = _moves_min_duration(moves, start, self.rate_cap)
         return max(nominal * jitter, floor)
 
     def moving(self, segment: str, start: dict, moves: list[_Move],
@@ -385,13 +398,14 @@ class _Scripter:
 
         def legs(ch, t, T):
             u = t / T
-            # The legs swing round above the mattress (knees up), then drop over the edge.
-            rel_x = leg + (rel_end - leg) * minjerk((u - 0.1) / 0.6)
-            lift = 0.05 * g.scale * np.sin(np.pi * np.clip((u - 0.05) / 0.6, 0, 1))
-            rel_z = lift + (floor_rel - 0.0) * minjerk((u - 0.5) / 0.45)
+            # The legs swing round, nearly straight, just above the mattress, then bend over the
+            # edge once the turn is mostly done.
+            rel_x = leg + (rel_end - leg) * minjerk((u - 0.55) / 0.45)
+            lift = 0.06 * g.scale * np.sin(np.pi * np.clip((u - 0.05) / 0.7, 0, 1))
+            drop = minjerk((u - 0.6) / 0.4)
             z0 = st["laz"] - st["pz"]  # ankles at hip height on the mattress
-            rel_z = rel_z + z0 * (1.0 - minjerk((u - 0.5) / 0.45))
-            toe = np.radians(85.0) + np.radians(-85.0) * minjerk((u - 0.5) / 0.45)
+            rel_z = lift + z0 + (floor_rel - z0) * drop
+            toe = np.radians(85.0) * (1.0 - drop)
             _feet_from_heading(ch, rel_x, g.hip_half_width * (1 + 0.3 * minjerk(u)),
                                ch["pz"] + rel_z, toe)
 
@@ -439,8 +453,8 @@ class _Scripter:
         peak = float(np.clip(peak, np.radians(35.0), np.radians(80.0)))
         fx, fy = _heading_to_world(0.0, 0.0, st["yaw"], forward, 0.0)
         moves = [
-            _Move("pitch", 0.55 * peak, 0.0, 0.45),
-            _Move(N.LUMBAR_FLEXION, 0.45 * peak, 0.0, 0.45),
+            _Move("pitch", 0.55 * peak, 0.0, 0.5),
+            _Move(N.LUMBAR_FLEXION, 0.45 * peak, 0.0, 0.5),
             _Move("pitch", 0.0, 0.45, 1.0),
             _Move(N.LUMBAR_FLEXION, np.radians(2.0), 0.45, 1.0),
             _Move(N.NECK_FLEXION, np.radians(-10.0), 0.0, 0.45),
@@ -624,7 +638,7 @@ def _turn_script(sc: _Scripter, st: dict) -> _SegmentScript:
     y1 = _toilet_stand_y(g)
     ramp = 0.25
     peak_rate = (yaw1 - yaw0) / (1 - ramp)  # rad per unit u
-    T = max(sc.duration("turn", [], st), peak_rate / sc.cfg.max_channel_rate_rad_s)
+    T = max(sc.duration("turn", [], st), peak_rate / sc.rate_cap)
     n = 4
 
     def fill(t_local: np.ndarray) -> dict:
@@ -720,24 +734,37 @@ def plan_motion(
     return _assemble(ch, t, tuple(spans), sc.geo)
 
 
+def leg_references(
+    geometry: BodyGeometry, pelvis_pos: np.ndarray, pelvis_quat: np.ndarray,
+    pelvis_pitch: np.ndarray, ankle_w: np.ndarray, toe_up: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Leg joint references (rad, by actuator name) that keep the ankles on ``ankle_w``
+    (N, 2, 3) for the pelvis pose (``pelvis_pos`` (N, 3), ``pelvis_quat`` (N, 4) w-first,
+    ``pelvis_pitch`` (N,) rad); used by the script and by perturbations that move the pelvis."""
+    mats = Rotation.from_quat(pelvis_quat, scalar_first=True).as_matrix()
+    out = {}
+    for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
+        hip_w = pelvis_pos + mats[:, :, 1] * sign * geometry.hip_half_width
+        q = leg_ik(hip_w, mats, pelvis_pitch, ankle_w[:, k], toe_up[:, k],
+                   thigh=geometry.thigh, shank=geometry.shank, side_sign=sign)
+        for j, v in zip(N.LEG_JOINTS, q, strict=True):
+            out[N.side_joint(side, j)] = v
+    return out
+
+
 def _assemble(ch: dict, t: np.ndarray, spans: tuple[SegmentSpan, ...],
               geo: BodyGeometry) -> MotionPlan:
     n = t.shape[0]
     euler = np.column_stack([ch["yaw"], ch["pitch"], ch["roll"]])
-    rot = Rotation.from_euler("ZYX", euler)
-    mats = rot.as_matrix()
+    quat = Rotation.from_euler("ZYX", euler).as_quat(scalar_first=True)
     pelvis_pos = np.column_stack([ch["px"], ch["py"], ch["pz"]])
+    ankle_w = np.stack([np.column_stack([ch[f"{k}ax"], ch[f"{k}ay"], ch[f"{k}az"]])
+                        for k in ("l", "r")], axis=1)
+    toe_up = np.column_stack([ch["ltoe"], ch["rtoe"]])
     ctrl = np.zeros((n, len(N.ACTUATED_JOINTS)))
-    col = {name: i for i, name in enumerate(N.ACTUATED_JOINTS)}
-    for name in _UPPER:
-        ctrl[:, col[name]] = ch[name]
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        k = side[0]
-        hip_w = pelvis_pos + mats[:, :, 1] * sign * geo.hip_half_width
-        ankle_w = np.column_stack([ch[f"{k}ax"], ch[f"{k}ay"], ch[f"{k}az"]])
-        q = leg_ik(hip_w, mats, ch["pitch"], ankle_w, ch[f"{k}toe"], thigh=geo.thigh, shank=geo.shank,
-                   side_sign=sign)
-        for j, v in zip(N.LEG_JOINTS, q, strict=True):
-            ctrl[:, col[N.side_joint(side, j)]] = v
-    quat = rot.as_quat(scalar_first=True)
-    return MotionPlan(t=t, ctrl=ctrl, pelvis_pos=pelvis_pos, pelvis_quat=quat, segments=spans)
+    legs = leg_references(geo, pelvis_pos, quat, ch["pitch"], ankle_w, toe_up)
+    for i, name in enumerate(N.ACTUATED_JOINTS):
+        ctrl[:, i] = legs[name] if name in legs else ch[name]
+    return MotionPlan(t=t, ctrl=ctrl, pelvis_pos=pelvis_pos, pelvis_quat=quat, segments=spans,
+                      ankle_w=ankle_w, toe_up=toe_up, pelvis_pitch=np.asarray(ch["pitch"]),
+                      geometry=geo)

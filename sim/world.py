@@ -10,13 +10,14 @@ compiles it. Nothing edits XML text.
     world = World(model, plan)            # plan: sim.motions.MotionPlan at the physics rate
     world.reset()
     while not world.done:
-        world.step(wrench_w=..., pelvis_offset_w=...)   # optional disturbances, held this interval
+        world.step(disturbance)            # optional sim.world.Disturbance for this interval
     truth = world.truth()                  # sim.truth.ImuTruth at the physics rate
 
 During an interval the actuators and the pelvis's mocap target follow ``plan`` sample by sample;
-the external wrench (N, N m; world frame, at the thorax's centre of mass) is held, and the pelvis
-offset (m) is ramped linearly from the previous interval's value, so that a perturbation hook or
-an assistive controller acting only at step boundaries causes no step in the pelvis path.
+a :class:`Disturbance` (an external wrench on the thorax, held; a pelvis shift/rotation and
+reference offsets, ramped linearly from the previous interval's) is the one way anything else
+acts on the body: the perturbation hook (``sim.perturb``) and, later, an assistive controller
+act only at step boundaries, and cause no step in the pelvis path.
 Truth is recorded at every physics step: sample ``i`` is the state at ``t = i * timestep``
 (MuJoCo evaluates sensors at the start of ``mj_step``).
 """
@@ -95,6 +96,69 @@ def model_hash(participant: Participant) -> str:
     return hashlib.sha256(spec.to_xml().encode("utf-8")).hexdigest()
 
 
+def reference_site_quat(model: mujoco.MjModel, plan: MotionPlan, index: np.ndarray) -> np.ndarray:
+    """(len(index), 4) orientation (w, x, y, z) of the IMU site that the plan asks for at samples
+    ``index``: forward kinematics of the reference posture, i.e. perfect tracking."""
+    data = mujoco.MjData(model)
+    site = model.site(N.IMU_SITE).id
+    root = int(model.joint(N.ROOT_JOINT).qposadr[0])
+    qadr = np.array([model.jnt_qposadr[model.joint(j).id] for j in N.ACTUATED_JOINTS])
+    out = np.zeros((len(index), 4))
+    for row, i in enumerate(index):
+        data.qpos[root:root + 3] = plan.pelvis_pos[i]
+        data.qpos[root + 3:root + 7] = plan.pelvis_quat[i]
+        data.qpos[qadr] = plan.ctrl[i]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mju_mat2Quat(out[row], data.site_xmat[site])
+    return out
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """What acts on the humanoid, besides its script, during one control interval.
+
+    Attributes:
+        wrench_w: (6,) force (N) then torque (N m) on the thorax at its centre of mass, world
+            frame; held over the interval (an assistive device or a push).
+        pelvis_shift_w: (3,) m, displacement of the pelvis target from the plan.
+        pelvis_rotvec_w: (3,) rad, rotation vector (world frame) applied to the pelvis target.
+        ctrl_offset: (nu,) rad, added to the actuator references.
+    The last three are reached at the end of the interval, ramped from the previous interval's.
+    """
+
+    wrench_w: np.ndarray
+    pelvis_shift_w: np.ndarray
+    pelvis_rotvec_w: np.ndarray
+    ctrl_offset: np.ndarray
+
+    @staticmethod
+    def zero(nu: int = len(N.ACTUATED_JOINTS)) -> Disturbance:
+        return Disturbance(np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(nu))
+
+
+NO_DISTURBANCE = Disturbance.zero()
+
+
+def rotvec_to_quat(rotvec: np.ndarray) -> np.ndarray:
+    """(n, 4) unit quaternions (w, x, y, z) of rotation vectors ``rotvec`` (n, 3), rad."""
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    scale = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5)
+    return np.concatenate([np.cos(half), rotvec * scale], axis=-1)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of (n, 4) quaternions (w, x, y, z)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
 @dataclass(frozen=True)
 class SensorLayout:
     """Where each IMU signal sits in ``MjData.sensordata``."""
@@ -149,7 +213,6 @@ class World:
         self._surface_of_geom = np.full(model.ngeom, -1)
         self._surface_of_geom[surfaces] = np.arange(len(surfaces))
         self._ramp = np.arange(substeps) / substeps
-        self._zero3 = np.zeros(3)
         n = self.n_intervals * substeps
         self._sensordata = np.zeros((n, model.nsensordata))
         self._qpos = np.zeros((self.n_intervals + 1, model.nq))
@@ -174,7 +237,7 @@ class World:
         d.time = 0.0
         mujoco.mj_forward(m, d)
         self.interval = 0
-        self._offset = np.zeros(3)
+        self._disturbance = NO_DISTURBANCE
         self.max_penetration_m = np.zeros(len(N.SUPPORT_SURFACES))
         self._sensordata[:] = 0.0
         self._qpos[0] = d.qpos
@@ -190,32 +253,35 @@ class World:
 
     # -- stepping --------------------------------------------------------------------------
 
-    def step(self, *, wrench_w: np.ndarray | None = None,
-             pelvis_offset_w: np.ndarray | None = None) -> None:
-        """Advance one control interval.
+    def step(self, disturbance: Disturbance | None = None) -> None:
+        """Advance one control interval under ``disturbance`` (``None``: none).
 
-        Args:
-            wrench_w: (6,) force (N) then torque (N m), world frame, on the thorax at its centre
-                of mass, held over the interval; ``None`` for none.
-            pelvis_offset_w: (3,) m, displacement of the pelvis target from the plan reached at
-                the end of the interval (ramped from the previous one); ``None`` for zero.
+        The wrench is held over the interval; the pelvis shift and rotation and the reference
+        offsets are ramped linearly from the previous interval's values to these.
         """
         if self.done:
             raise RuntimeError("World.step called after the plan ended; call reset()")
         m, d, p = self.model, self.data, self.plan
-        d.xfrc_applied[self._thorax] = 0.0 if wrench_w is None else wrench_w
-        target = self._zero3 if pelvis_offset_w is None else np.asarray(pelvis_offset_w, float)
+        new = NO_DISTURBANCE if disturbance is None else disturbance
+        prev = self._disturbance
+        d.xfrc_applied[self._thorax] = new.wrench_w
         i0 = self.interval * self.substeps
         i1 = i0 + self.substeps
-        pos = p.pelvis_pos[i0:i1] + self._offset + np.outer(self._ramp, target - self._offset)
-        ctrl, quat, k = p.ctrl, p.pelvis_quat, self._mocap
-        for j, i in enumerate(range(i0, i1)):
-            d.ctrl[:] = ctrl[i]
+        ctrl, pos, quat = p.ctrl[i0:i1], p.pelvis_pos[i0:i1], p.pelvis_quat[i0:i1]
+        if prev is not NO_DISTURBANCE or new is not NO_DISTURBANCE:
+            r = self._ramp[:, None]
+            pos = pos + prev.pelvis_shift_w + r * (new.pelvis_shift_w - prev.pelvis_shift_w)
+            rotvec = prev.pelvis_rotvec_w + r * (new.pelvis_rotvec_w - prev.pelvis_rotvec_w)
+            quat = quat_multiply(rotvec_to_quat(rotvec), quat)
+            ctrl = ctrl + prev.ctrl_offset + r * (new.ctrl_offset - prev.ctrl_offset)
+        k = self._mocap
+        for j in range(self.substeps):
+            d.ctrl[:] = ctrl[j]
             d.mocap_pos[k] = pos[j]
-            d.mocap_quat[k] = quat[i]
+            d.mocap_quat[k] = quat[j]
             mujoco.mj_step(m, d)
-            self._sensordata[i] = d.sensordata
-        self._offset = target
+            self._sensordata[i0 + j] = d.sensordata
+        self._disturbance = new
         self.interval += 1
         self._qpos[self.interval] = d.qpos
         self._track_penetration()
