@@ -1,0 +1,114 @@
+"""Ground-truth labels by the twin method (DESIGN.md section 3).
+
+A perturbed trial is simulated twice from the same plan and seed: with its stumbles and without
+(the *twin*). The labels come from the physics only, never from any detector's signal:
+
+* ``unsafe_orientation``: the trunk (the IMU site's frame) is rotated away from the twin's by more
+  than ``LabelConfig.orientation_departure_rad`` (the angle of the relative rotation);
+* ``unsafe_velocity``: its angular velocity (world frame) differs from the twin's by more than
+  ``LabelConfig.velocity_departure_rad_s`` (norm of the difference);
+* ``unsafe``: either.
+
+A departure that a stumble causes is labelled from the stumble's onset (the person is in danger
+from the moment of the trip, not only once the trunk has moved far), up to the departure's end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sim.truth import ImuTruth
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """Thresholds of the twin labels.
+
+    Attributes:
+        orientation_departure_rad: trunk orientation further than this from the twin's is
+            ``unsafe_orientation``, rad (default 15 deg: about twice the normal walking sway
+            amplitude of 6-7 deg, so that ordinary trial-to-trial variation never reaches it).
+        velocity_departure_rad_s: trunk angular velocity further than this from the twin's is
+            ``unsafe_velocity``, rad/s (default 1.0 rad/s, 57 deg/s: well above the gait-induced
+            trunk rates, below the 140 deg/s of a slip-induced extension, Liu and Lockhart).
+        extend_to_onset: a departure run that begins inside a stumble's window is labelled from
+            that stumble's onset.
+    """
+
+    orientation_departure_rad: float = float(np.radians(15.0))
+    velocity_departure_rad_s: float = 1.0
+    extend_to_onset: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("orientation_departure_rad", "velocity_departure_rad_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LabelConfig.{name} must be > 0; got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class TrialLabels:
+    """Per-sample ground truth (same length as the truth they label)."""
+
+    unsafe_orientation: np.ndarray
+    unsafe_velocity: np.ndarray
+    orientation_departure_rad: np.ndarray
+    velocity_departure_rad_s: np.ndarray
+
+    @property
+    def unsafe(self) -> np.ndarray:
+        return self.unsafe_orientation | self.unsafe_velocity
+
+    def __len__(self) -> int:
+        return int(self.unsafe_orientation.shape[0])
+
+
+def no_labels(n: int) -> TrialLabels:
+    """Labels of an unperturbed trial: it is its own twin, so nothing departs."""
+    false, zero = np.zeros(n, dtype=bool), np.zeros(n)
+    return TrialLabels(false, false.copy(), zero, zero.copy())
+
+
+def orientation_departure(quat_a: np.ndarray, quat_b: np.ndarray) -> np.ndarray:
+    """(N,) rad, angle of the rotation between two (N, 4) orientation tracks (w, x, y, z)."""
+    a = Rotation.from_quat(quat_a, scalar_first=True)
+    b = Rotation.from_quat(quat_b, scalar_first=True)
+    return (b.inv() * a).magnitude()
+
+
+def velocity_departure(truth: ImuTruth, twin: ImuTruth) -> np.ndarray:
+    """(N,) rad/s, norm of the difference of the two world-frame angular velocities."""
+    w_a = Rotation.from_quat(truth.quat_ws, scalar_first=True).apply(truth.gyr)
+    w_b = Rotation.from_quat(twin.quat_ws, scalar_first=True).apply(twin.gyr)
+    return np.linalg.norm(w_a - w_b, axis=1)
+
+
+def _extend_to_onsets(mask: np.ndarray, t: np.ndarray, windows: Sequence[tuple[float, float]]
+                      ) -> np.ndarray:
+    out = mask.copy()
+    for onset, end in windows:
+        inside = np.flatnonzero(mask & (t >= onset) & (t < end))
+        if inside.size:
+            out[(t >= onset) & (t < t[inside[0]])] = True
+    return out
+
+
+def twin_labels(truth: ImuTruth, twin: ImuTruth, perturbations: Sequence, config: LabelConfig
+                ) -> TrialLabels:
+    """Label ``truth`` against its unperturbed ``twin`` (same time base).
+
+    ``perturbations`` are the stumbles (anything with ``onset_s`` and ``duration_s``, s)."""
+    if len(truth) != len(twin) or not np.array_equal(truth.t, twin.t):
+        raise ValueError("truth and twin must share one time base")
+    d_theta = orientation_departure(truth.quat_ws, twin.quat_ws)
+    d_omega = velocity_departure(truth, twin)
+    unsafe_o = d_theta > config.orientation_departure_rad
+    unsafe_v = d_omega > config.velocity_departure_rad_s
+    if config.extend_to_onset:
+        windows = [(p.onset_s, p.onset_s + p.duration_s) for p in perturbations]
+        unsafe_o = _extend_to_onsets(unsafe_o, truth.t, windows)
+        unsafe_v = _extend_to_onsets(unsafe_v, truth.t, windows)
+    return TrialLabels(unsafe_o, unsafe_v, d_theta, d_omega)

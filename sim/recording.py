@@ -1,0 +1,161 @@
+"""A simulated trial as the host would record it: the DESIGN.md section 3 recording.
+
+``record(trial, sensor_config)`` passes the trial's truth through the simulated BNO055
+(``sim.bno055.simulate``, seeded by the trial's ``"sensor"`` stream) and returns a
+:class:`Recording`: one row per sample the host received, with the measured columns
+(``t, acc_*, gyr_*, mag_*``), the truth at the instant the sample was measured (``true_*``) and
+the labels. ``write_recording`` / ``read_recording`` store it as Parquet with its metadata as JSON
+under one key-value entry (``psm_testbed``). With the ``ideal`` sensor preset the recording is the
+truth itself at 100 Hz.
+
+Columns (SI; the truth columns are those of the IMU *site*; the device may sit a few degrees off
+it, see ``sim.bno055.MountingConfig``):
+
+==================================  ======  =====================================================
+``t``                               s       host receive time, strictly increasing
+``acc_x .. acc_z``                  m/s²    measured specific force, device frame
+``gyr_x .. gyr_z``                  rad/s   measured angular rate, device frame
+``mag_x .. mag_z``                  µT      measured field, device frame (held between 20 Hz)
+``t_sample``                        s       instant the sample was measured (truth time base)
+``true_qw .. true_qz``                      world-from-site quaternion
+``true_roll, true_pitch, true_yaw`` rad     the paper's ``R = Rz(yaw) Ry(pitch) Rx(roll)``
+``true_gyr_x .. true_gyr_z``        rad/s   true angular velocity, site frame
+``true_acc_x .. true_acc_z``        m/s²    true specific force, site frame
+``true_mag_x .. true_mag_z``        µT      true field (geomagnetic + room iron), site frame
+``true_theta_g``                    rad     true tilt θ_g (``psm.reduced``, variant ``tilt``)
+``segment``                                 scripted segment (category)
+``event``                                   stumble kind acting then, ``none`` outside (category)
+``unsafe_orientation``, ``unsafe_velocity``, ``unsafe``   twin labels (``sim.labels``)
+==================================  ======  =====================================================
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from scipy.spatial.transform import Rotation
+
+from psm.reduced import theta_g_array
+from sim.bno055 import SensorConfig, config_to_dict, preset, simulate
+from sim.motions import SEGMENTS
+from sim.perturb import KINDS
+from sim.seeding import stream
+from sim.trial import SimulatedTrial
+
+METADATA_KEY = b"psm_testbed"
+SCHEMA_VERSION = 1
+EVENT_CATEGORIES: tuple[str, ...] = ("none", *KINDS)
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recording and its metadata (a JSON-serialisable dict)."""
+
+    frame: pd.DataFrame
+    metadata: dict
+
+
+def package_version() -> str:
+    try:
+        return importlib.metadata.version("psm-testbed")
+    except importlib.metadata.PackageNotFoundError:  # running from a checkout without install
+        return "0+unknown"
+
+
+def recording_metadata(trial: SimulatedTrial, sensor_config: SensorConfig, *,
+                       sensor_preset: str | None) -> dict:
+    """The metadata of DESIGN.md section 3 for ``trial`` recorded through ``sensor_config``."""
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "package_version": package_version(),
+        "key": trial.key.to_dict(),
+        "participant": trial.participant.to_dict(),
+        "speed": trial.key.speed,
+        "seed": trial.key.seed,
+        "trial": trial.key.trial,
+        "perturbations": [p.to_dict() for p in trial.perturbations],
+        "segments": [asdict(s) for s in trial.segments],
+        "sensor_preset": sensor_preset,
+        "sensor": config_to_dict(sensor_config),
+        "model_hash": trial.model_hash,
+        "physics_rate_hz": trial.truth.rate_hz,
+        "duration_s": trial.duration_s,
+    }
+
+
+def record(trial: SimulatedTrial, sensor_config: SensorConfig | str = "bno055", *,
+           rng: np.random.Generator | None = None) -> Recording:
+    """Record ``trial`` through the simulated BNO055 ``sensor_config`` (a config or preset name).
+
+    ``rng`` defaults to the trial's own ``"sensor"`` stream, so the recording is a function of the
+    trial key and the sensor configuration only.
+    """
+    name = sensor_config if isinstance(sensor_config, str) else None
+    config = preset(sensor_config) if isinstance(sensor_config, str) else sensor_config
+    rng = stream(trial.key.seed_sequence(), "sensor") if rng is None else rng
+    samples = simulate(trial.truth, config, rng)
+    idx = samples.truth_index
+    truth = trial.truth
+    frame = samples.to_frame(with_true_mag=False)
+    frame["t_sample"] = truth.t[idx]
+    quat = truth.quat_ws[idx]
+    for i, c in enumerate("wxyz"):
+        frame[f"true_q{c}"] = quat[:, i]
+    yaw_pitch_roll = Rotation.from_quat(quat, scalar_first=True).as_euler("ZYX")
+    frame["true_roll"] = yaw_pitch_roll[:, 2]
+    frame["true_pitch"] = yaw_pitch_roll[:, 1]
+    frame["true_yaw"] = yaw_pitch_roll[:, 0]
+    for group, values in (("gyr", truth.gyr[idx]), ("acc", truth.acc[idx]),
+                          ("mag", samples.true_mag)):
+        for i, axis in enumerate("xyz"):
+            frame[f"true_{group}_{axis}"] = values[:, i]
+    angles = np.column_stack([frame["true_roll"], frame["true_pitch"], frame["true_yaw"]])
+    frame["true_theta_g"] = theta_g_array(angles, variant="tilt", l_b=trial.participant.l_b)
+    frame["segment"] = pd.Categorical(trial.segment_names(idx), categories=SEGMENTS)
+    frame["event"] = pd.Categorical(trial.event_names(idx), categories=EVENT_CATEGORIES)
+    labels = trial.labels
+    frame["unsafe_orientation"] = labels.unsafe_orientation[idx]
+    frame["unsafe_velocity"] = labels.unsafe_velocity[idx]
+    frame["unsafe"] = labels.unsafe[idx]
+    metadata = recording_metadata(trial, config, sensor_preset=name)
+    metadata["packets_sent"] = int(samples.packets_sent)
+    metadata["device_rate_hz"] = float(samples.device_rate_hz)
+    return Recording(frame=frame, metadata=metadata)
+
+
+def recording_table(recording: Recording) -> pa.Table:
+    """The Arrow table of ``recording`` with its metadata under ``METADATA_KEY``."""
+    table = pa.Table.from_pandas(recording.frame, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[METADATA_KEY] = json.dumps(recording.metadata, sort_keys=True).encode("utf-8")
+    return table.replace_schema_metadata(meta)
+
+
+def write_recording(path: str | os.PathLike, recording: Recording) -> Path:
+    """Write ``recording`` as Parquet, atomically (a temporary file renamed into place)."""
+    path = Path(path)
+    tmp = path.with_name(f".tmp-{path.name}")
+    try:
+        pq.write_table(recording_table(recording), tmp, compression="zstd")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def read_recording(path: str | os.PathLike) -> Recording:
+    """Read a recording written by :func:`write_recording`."""
+    table = pq.read_table(path)
+    raw = (table.schema.metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        raise ValueError(f"{path}: not a psm-testbed recording (no {METADATA_KEY.decode()} "
+                         "metadata)")
+    return Recording(frame=table.to_pandas(), metadata=json.loads(raw))
