@@ -1,0 +1,262 @@
+"""``python -m scenarios.generate``: a synthetic dataset of simulated BNO055 recordings.
+
+::
+
+    python -m scenarios.generate --out data/ds --participants p1,p2 --speeds slow,fast --trials 4
+
+writes the DESIGN.md section 3 dataset: ``DIR/trials/<participant>-<speed>-s<seed>-t<trial>-
+<clean|perturbed>.parquet`` (one ``sim.recording`` file per trial, metadata inside), then
+``DIR/manifest.json`` (request, seeds, and every file's row count and SHA-256), last.
+
+Deterministic: trial ``i`` of (participant, speed) is ``TrialKey(participant, speed, seed, i,
+perturb)``. Exactly ``round(share x trials)`` trials of each (participant, speed) are perturbed:
+those whose own uniform draw (the trial's ``"dataset"`` stream, ``sim.seeding``) is smallest, a
+function of (seed, participant, speed, trials, share) only. Workers only compute; this process
+writes every file, so the bytes do not depend on ``--workers`` or ``--scheduler``.
+
+Resumable: files appear atomically (temporary name, then rename), so a killed run leaves only
+complete trial files; running the same command again keeps them, computes the rest and writes the
+manifest. A folder without ``manifest.json`` is an unfinished dataset; ``python -m
+scenarios.check_dataset DIR`` verifies a finished one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from scenarios.dataset import (
+    REQUEST_FILE,
+    DatasetError,
+    atomic_write_bytes,
+    open_dataset_dir,
+    trial_path,
+    write_manifest,
+)
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.pipeline import simulate_and_record
+from scenarios.seeds import EVALUATION_SEED, namespace_of
+from sim.bno055 import PRESET_NAMES
+from sim.motions import SPEEDS
+from sim.participants import PARTICIPANTS
+from sim.recording import METADATA_KEY, recording_table
+from sim.seeding import stream
+from sim.trial import TrialKey
+
+PERTURB_STREAM = "dataset"
+"""Name of the per-trial stream whose first uniform draw decides whether the trial is perturbed."""
+
+
+@dataclass(frozen=True)
+class GenerateRequest:
+    """What a dataset is made of (stored as ``dataset.json`` and in the manifest).
+
+    Attributes:
+        participants: participant ids.  speeds: ``slow``/``medium``/``fast``.
+        trials: trials per (participant, speed), > 0.
+        perturb_share: share in [0, 1] of the trials of each (participant, speed) with stumbles.
+        seed: base seed (``scenarios.seeds``; evaluation seeds by default).
+        sensor: ``sim.bno055`` preset name.
+    """
+
+    participants: tuple[str, ...]
+    speeds: tuple[str, ...]
+    trials: int
+    perturb_share: float = 0.5
+    seed: int = EVALUATION_SEED
+    sensor: str = "bno055"
+
+    def __post_init__(self) -> None:
+        _check_choices("--participants", self.participants, PARTICIPANTS)
+        _check_choices("--speeds", self.speeds, SPEEDS)
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"--trials must be a positive integer, got {self.trials!r}")
+        if not 0.0 <= self.perturb_share <= 1.0:
+            raise ValueError(f"--perturb-share must be in [0, 1], got {self.perturb_share!r}")
+        if self.seed < 0:
+            raise ValueError(f"--seed must be a non-negative integer, got {self.seed}")
+        namespace_of(self.seed)
+        if self.sensor not in PRESET_NAMES:
+            raise ValueError(f"--sensor must be one of {', '.join(PRESET_NAMES)}, "
+                             f"got {self.sensor!r}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["command"] = "scenarios.generate"
+        d["seed_namespace"] = namespace_of(self.seed)
+        return d
+
+
+def _check_choices(option: str, values: tuple[str, ...], allowed) -> None:
+    if not values:
+        raise ValueError(f"{option}: give at least one of {', '.join(allowed)}")
+    unknown = [v for v in values if v not in allowed]
+    if unknown:
+        raise ValueError(f"{option}: unknown {', '.join(unknown)}; allowed: {', '.join(allowed)}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"{option}: {', '.join(values)} names a value twice")
+
+
+def perturb_draw(seed: int, participant: str, speed: str, trial: int) -> float:
+    """The trial's own uniform draw in [0, 1) (its ``"dataset"`` stream, ``sim.seeding``)."""
+    key = TrialKey(participant=participant, speed=speed, seed=seed, trial=trial)
+    return float(stream(key.seed_sequence(), PERTURB_STREAM).random())
+
+
+def perturbed_trials(seed: int, participant: str, speed: str, trials: int,
+                     share: float) -> frozenset[int]:
+    """Which of trials ``0..trials-1`` of (participant, speed) carry stumbles.
+
+    Exactly ``round(share * trials)`` of them: those with the smallest own draws
+    (:func:`perturb_draw`, ties by index). A function of (seed, participant, speed, trials,
+    share) only, never of execution order.
+    """
+    count = round(share * trials)
+    draws = sorted((perturb_draw(seed, participant, speed, i), i) for i in range(trials))
+    return frozenset(i for _, i in draws[:count])
+
+
+def plan_trials(request: GenerateRequest) -> list[TrialKey]:
+    """Every trial of the dataset, in a fixed order (participant, speed, trial)."""
+    keys = []
+    for p in request.participants:
+        for s in request.speeds:
+            chosen = perturbed_trials(request.seed, p, s, request.trials, request.perturb_share)
+            keys += [TrialKey(participant=p, speed=s, seed=request.seed, trial=i,
+                              perturb=i in chosen) for i in range(request.trials)]
+    return keys
+
+
+def file_name(key: TrialKey) -> str:
+    return f"{key.name()}.parquet"
+
+
+@dataclass(frozen=True)
+class TrialTask:
+    """One trial to compute (picklable; the worker needs nothing else)."""
+
+    key: TrialKey
+    sensor: str
+
+
+def parquet_bytes(table: pa.Table) -> bytes:
+    """The Parquet file of ``table`` as bytes (zstd, as ``sim.recording.write_recording``)."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def compute_trial(task: TrialTask) -> bytes:
+    """Simulate and record one trial; the Parquet bytes of its file."""
+    return parquet_bytes(recording_table(simulate_and_record(task.key, task.sensor)))
+
+
+def manifest_entry(path: Path) -> dict:
+    """The manifest fields of a trial file, read back from the file's own metadata."""
+    meta = json.loads(pq.read_schema(path).metadata[METADATA_KEY])
+    return {"file": path.name, **meta["key"], "perturbations": meta["perturbations"],
+            "duration_s": meta["duration_s"]}
+
+
+def generate(out: Path, request: GenerateRequest, executor: ExecutorConfig,
+             progress: bool = True) -> dict:
+    """Make (or finish) the dataset ``request`` in ``out``; return its manifest.
+
+    Raises:
+        DatasetError: ``out`` cannot hold this dataset.
+        SchedulerUnreachable: ``executor.scheduler`` did not answer.
+    """
+    req = request.to_dict()
+    created = not out.exists()
+    done = open_dataset_dir(out, req)
+    keys = plan_trials(request)
+    todo = [TrialTask(k, request.sensor) for k in keys if file_name(k) not in done]
+
+    def write(i: int, data: bytes) -> None:
+        atomic_write_bytes(trial_path(out, file_name(todo[i].key)), data)
+
+    try:
+        run_tasks(compute_trial, todo, executor=executor, on_result=write,
+                  progress="generate" if progress else None)
+    except SchedulerUnreachable:
+        if created:  # nothing was computed: leave no folder behind
+            _remove_empty_dataset(out)
+        raise
+    entries = [manifest_entry(trial_path(out, file_name(k))) for k in keys]
+    return write_manifest(out, req, entries)
+
+
+def _remove_empty_dataset(out: Path) -> None:
+    """Remove a dataset folder this run created, if it still holds no trial file."""
+    trials = trial_path(out, "x").parent
+    if any(trials.iterdir()):
+        return
+    trials.rmdir()
+    (out / REQUEST_FILE).unlink(missing_ok=True)
+    if not any(out.iterdir()):
+        out.rmdir()
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.generate",
+        description="Write a deterministic, resumable dataset of simulated BNO055 recordings "
+                    "(one Parquet per trial plus manifest.json with SHA-256 per file).")
+    parser.add_argument("--out", type=Path, required=True, help="dataset folder (new, empty, "
+                        "or an unfinished dataset of the same arguments to continue)")
+    parser.add_argument("--participants", default="p1",
+                        help=f"comma-separated ids from {', '.join(PARTICIPANTS)} (default p1)")
+    parser.add_argument("--speeds", default="fast",
+                        help=f"comma-separated from {', '.join(SPEEDS)} (default fast)")
+    parser.add_argument("--trials", type=int, default=2,
+                        help="trials per participant and speed, > 0 (default 2)")
+    parser.add_argument("--perturb-share", type=float, default=0.5,
+                        help="share in [0, 1] of each participant and speed's trials that carry "
+                             "stumbles, rounded to whole trials (default 0.5)")
+    parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
+                        help=f"base seed (default {EVALUATION_SEED}; see scenarios.seeds for the "
+                             "evaluation / calibration / map namespaces)")
+    parser.add_argument("--sensor", default="bno055",
+                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=1,
+                       help="local worker processes (default 1)")
+    where.add_argument("--scheduler", default=None,
+                       help="Dask scheduler address, e.g. tcp://host:8786")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        request = GenerateRequest(participants=_csv(args.participants),
+                                  speeds=_csv(args.speeds), trials=args.trials,
+                                  perturb_share=args.perturb_share, seed=args.seed,
+                                  sensor=args.sensor)
+        executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
+        manifest = generate(args.out, request, executor, progress=not args.no_progress)
+    except (ValueError, SchedulerUnreachable) as exc:  # DatasetError is a ValueError
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    files = manifest["files"]
+    perturbed = sum(e["perturb"] for e in files)
+    print(f"wrote {args.out}: {len(files)} trials ({perturbed} perturbed), "
+          f"{sum(e['rows'] for e in files)} rows; manifest.json last")
+    return 0
+
+
+__all__ = ["DatasetError", "GenerateRequest", "generate", "main", "perturbed_trials", "plan_trials"]
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""One trial through the whole chain: simulation -> BNO055 recording -> PSM and baselines -> scores.
+
+The pieces every batch command shares (``generate``, ``build_map``, ``benchmark``, ``bench``)::
+
+    rec = simulate_and_record(TrialKey("p1", "fast", 0, 0, True), sensor="bno055")
+    params = psm_params_for(rec.metadata["participant"])       # that participant's m_b, l_b, r_b
+    scores = evaluate_recording(rec, pmap=None)                 # PSM + every baseline
+
+Scoring is ``scenarios.evaluation`` (the one definition of success); nothing here re-implements it.
+The PSM runs at the recording's nominal 100 Hz with the participant's own Table I body parameters
+(``m_b`` kg, ``l_b`` m, ``r_b`` m from ``sim.participants``), every other parameter at its default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from psm.config import PSMParams
+from psm.model import PSM
+from psm.probability_map import ProbabilityMap
+from scenarios.baselines import BASELINES, BaselineConfig
+from scenarios.evaluation import TrialScore, psm_flags, same_flags, score_trial
+from sim.participants import Participant
+from sim.recording import Recording, record
+from sim.trial import SimulationConfig, TrialKey, simulate_trial
+
+PSM_RATE_HZ: float = 100.0
+"""Hz, the nominal rate the PSM is run at (the BNO055 fusion output rate)."""
+
+PSM_DETECTOR: str = "psm"
+"""Detector name of the PSM in score rows."""
+
+
+def psm_params_for(participant: Participant | dict, base: PSMParams | None = None) -> PSMParams:
+    """``base`` (default Table I) with the participant's own ``m_b`` (kg), ``l_b``, ``r_b`` (m).
+
+    ``participant`` is a :class:`sim.participants.Participant` or its ``to_dict()`` (as stored in
+    a recording's metadata).
+    """
+    body = participant.to_dict() if isinstance(participant, Participant) else participant
+    return replace(base or PSMParams(), m_b=float(body["m_b"]), l_b=float(body["l_b"]),
+                   r_b=float(body["r_b"]))
+
+
+def simulate_and_record(key: TrialKey, sensor: str = "bno055",
+                        config: SimulationConfig | None = None) -> Recording:
+    """Simulate ``key`` and record it through the sensor preset ``sensor``."""
+    return record(simulate_trial(key, config), sensor)
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """What is scored on each trial.
+
+    Attributes:
+        base_params: PSM parameters before the participant's body is filled in.
+        baselines: names from ``scenarios.baselines.BASELINES`` scored beside the PSM.
+        baseline: the baselines' shared settings.
+    """
+
+    base_params: PSMParams = field(default_factory=PSMParams)
+    baselines: tuple[str, ...] = tuple(BASELINES)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.baselines) - set(BASELINES))
+        if unknown:
+            raise ValueError(f"baselines: unknown {unknown}; allowed: {', '.join(BASELINES)}")
+
+
+def evaluate_recording(rec: Recording, pmap: ProbabilityMap | None = None,
+                       config: EvaluationConfig | None = None) -> list[TrialScore]:
+    """The PSM's score (first) and each baseline's on ``rec``; ``pmap`` None: the default map."""
+    cfg = config or EvaluationConfig()
+    params = psm_params_for(rec.metadata["participant"], cfg.base_params)
+    out = PSM(rate_hz=PSM_RATE_HZ, params=params, pmap=pmap).run(rec.frame)
+    flags, scored = psm_flags(out)
+    scores = [score_trial(rec.frame, rec.metadata, flags, scored, detector=PSM_DETECTOR)]
+    for name in cfg.baselines:
+        flagged = BASELINES[name](rec.frame, cfg.baseline)
+        scores.append(score_trial(rec.frame, rec.metadata, same_flags(flagged), scored,
+                                  detector=name))
+    return scores

@@ -1,0 +1,58 @@
+"""The seed namespaces: which base seeds build the map, calibrate, and are scored.
+
+A trial's randomness comes from ``sim.seeding.trial_seed_sequence(seed, participant, speed,
+trial)``; two trials with different base seeds share no stream. The testbed keeps three disjoint
+ranges of base seeds, defined here and nowhere else:
+
+==================  ==========================  ============================================
+namespace           base seeds                  used by
+==================  ==========================  ============================================
+evaluation          ``[0, 1_000_000)``          ``generate`` (``--seed``), ``benchmark``, ``run``
+calibration         ``[1_000_000, 2_000_000)``  ``benchmark``: choosing any free parameter
+map                 ``[2_000_000, 3_000_000)``  ``build_map``: the default probability map
+==================  ==========================  ============================================
+
+So no trial that built the map or calibrated a parameter is ever scored.
+"""
+
+from __future__ import annotations
+
+NAMESPACE_SIZE: int = 1_000_000
+"""Number of base seeds in each namespace."""
+
+EVALUATION_SEED: int = 0
+"""First base seed of scored trials (the default ``--seed``)."""
+
+CALIBRATION_SEED: int = 1_000_000
+"""First base seed of calibration trials."""
+
+MAP_SEED: int = 2_000_000
+"""First base seed of the trials the default probability map is built from."""
+
+NAMESPACES: dict[str, int] = {
+    "evaluation": EVALUATION_SEED,
+    "calibration": CALIBRATION_SEED,
+    "map": MAP_SEED,
+}
+
+
+def namespace_of(seed: int) -> str:
+    """The namespace (``evaluation``, ``calibration`` or ``map``) a base seed belongs to.
+
+    Raises:
+        ValueError: the seed is negative or beyond every namespace.
+    """
+    for name, start in NAMESPACES.items():
+        if start <= seed < start + NAMESPACE_SIZE:
+            return name
+    raise ValueError(f"seed {seed} lies in no seed namespace (0 <= seed < "
+                     f"{max(NAMESPACES.values()) + NAMESPACE_SIZE})")
+
+
+def check_evaluation_seed(seed: int, option: str = "--seed") -> int:
+    """``seed`` if it is an evaluation seed; else a one-line ``ValueError`` naming the range."""
+    if not EVALUATION_SEED <= seed < EVALUATION_SEED + NAMESPACE_SIZE:
+        raise ValueError(f"{option} must be in [{EVALUATION_SEED}, "
+                         f"{EVALUATION_SEED + NAMESPACE_SIZE}) (evaluation seeds; calibration "
+                         f"and map seeds are reserved), got {seed}")
+    return seed
