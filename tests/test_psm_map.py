@@ -121,5 +121,7 @@ def test_packaged_default_map_loads_and_states_its_provenance():
 
     pmap = load_default_map()
     pmap.check_compatible(PSMParams())
-    assert "WAIST" in pmap.metadata["provenance"]
-    assert all(s.startswith("D") for s in pmap.metadata["sources"])
+    # built by scenarios.build_map from simulated unperturbed trials (map seed namespace)
+    assert "scenarios.build_map" in pmap.metadata["provenance"]
+    assert pmap.metadata["build"]["seed_namespace"] == "map"
+    assert all(s.endswith("-clean") for s in pmap.metadata["sources"])

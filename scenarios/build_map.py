@@ -1,0 +1,158 @@
+"""``python -m scenarios.build_map``: the PSM's default probability map from simulated safe motion.
+
+As in the paper (Section IV): unperturbed trials of two participants, two slow, two medium and one
+fast repetition of the whole bed -> toilet motion each (every segment: lie, sit up, stand, walk,
+turn, sit on the toilet). Each trial is simulated (``sim.trial``), recorded through the simulated
+BNO055 (``sim.recording``), and reduced to (θ_g rad, ω rad/s) per sample by
+``psm.model.reduced_variables`` with *that participant's own* ``m_b``, ``l_b``, ``r_b``; all samples
+are pooled into ``psm.probability_map.build_probability_map`` on Table I's grid.
+
+The trials use the map seed namespace (``scenarios.seeds.MAP_SEED``), disjoint from every
+evaluation and calibration seed, so no trial that built the map is ever scored. The map file's
+metadata records the participants, speeds, trial keys, seeds, sensor preset and package version
+(key ``build``) beside the format's own fields.
+
+Default output: the packaged map the PSM loads when given none (``psm/data/default_map.npz``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from psm.config import PSMParams
+from psm.default_map import default_map_path
+from psm.model import reduced_variables
+from psm.probability_map import ProbabilityMap, build_probability_map, save_map
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.pipeline import PSM_RATE_HZ, psm_params_for, simulate_and_record
+from scenarios.seeds import MAP_SEED
+from sim.bno055 import PRESET_NAMES
+from sim.participants import PARTICIPANTS
+from sim.recording import package_version
+from sim.trial import TrialKey
+
+REPETITIONS: dict[str, int] = {"slow": 2, "medium": 2, "fast": 1}
+"""Repetitions of the whole motion per speed and participant (the paper's map recordings)."""
+
+DEFAULT_PARTICIPANTS: tuple[str, ...] = ("p1", "p2")
+
+
+@dataclass(frozen=True)
+class MapTask:
+    key: TrialKey
+    sensor: str
+    params: PSMParams
+
+
+def map_keys(participants: tuple[str, ...], seed: int = MAP_SEED) -> list[TrialKey]:
+    """The unperturbed trials the map is built from, in a fixed order."""
+    return [TrialKey(participant=p, speed=s, seed=seed, trial=i, perturb=False)
+            for p in participants for s, n in REPETITIONS.items() for i in range(n)]
+
+
+def reduce_trial(task: MapTask) -> tuple[np.ndarray, np.ndarray]:
+    """(θ_g rad, ω rad/s) per recorded sample of one trial, with the participant's own body."""
+    rec = simulate_and_record(task.key, task.sensor)
+    params = psm_params_for(rec.metadata["participant"], task.params)
+    return reduced_variables(rec.frame, rate_hz=PSM_RATE_HZ, params=params)
+
+
+def build_map(participants: tuple[str, ...] = DEFAULT_PARTICIPANTS, *, sensor: str = "bno055",
+              params: PSMParams | None = None, executor: ExecutorConfig | None = None,
+              progress: bool = True) -> ProbabilityMap:
+    """The probability map of ``participants``' unperturbed map trials, with provenance."""
+    params = params or PSMParams()
+    keys = map_keys(participants)
+    reduced = run_tasks(reduce_trial, [MapTask(k, sensor, params) for k in keys],
+                        executor=executor or ExecutorConfig(),
+                        progress="build_map" if progress else None)
+    theta_g = np.concatenate([tg for tg, _ in reduced])
+    omega = np.concatenate([w for _, w in reduced])
+    provenance = (
+        f"Simulated safe motion (scenarios.build_map): unperturbed bed -> toilet trials of "
+        f"participants {', '.join(participants)}, "
+        + ", ".join(f"{n} {s}" for s, n in REPETITIONS.items())
+        + f" repetition(s) each, recorded through the simulated BNO055 preset {sensor!r} at "
+        f"{PSM_RATE_HZ:g} Hz; reduced variables with each participant's own m_b, l_b, r_b; "
+        f"map seeds (base {MAP_SEED}), disjoint from every evaluation and calibration seed.")
+    pmap = build_probability_map(theta_g, omega, params=params,
+                                 sources=[k.name() for k in keys], provenance=provenance)
+    build = {
+        "command": "scenarios.build_map",
+        "participants": list(participants),
+        "speeds": dict(REPETITIONS),
+        "seed": MAP_SEED,
+        "seed_namespace": "map",
+        "trials": [k.to_dict() for k in keys],
+        "samples_per_trial": [len(tg) for tg, _ in reduced],
+        "sensor_preset": sensor,
+        "rate_hz": PSM_RATE_HZ,
+        "package_version": package_version(),
+    }
+    return replace(pmap, metadata={**pmap.metadata, "build": build})
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.build_map",
+        description="Build the PSM's probability map from simulated unperturbed trials "
+                    "(2 slow, 2 medium, 1 fast per participant; map seed namespace).")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="map file (.npz); default: the packaged psm/data/default_map.npz")
+    parser.add_argument("--participants", default=",".join(DEFAULT_PARTICIPANTS),
+                        help=f"comma-separated ids from {', '.join(PARTICIPANTS)} "
+                             f"(default {','.join(DEFAULT_PARTICIPANTS)})")
+    parser.add_argument("--sensor", default="bno055",
+                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    where.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    parser.add_argument("--figure", type=Path, default=None,
+                        help="also write a heat map of the map (PNG) here")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    participants = _csv(args.participants)
+    try:
+        unknown = [p for p in participants if p not in PARTICIPANTS]
+        if unknown or not participants:
+            raise ValueError(f"--participants: unknown {', '.join(unknown) or '(none given)'}; "
+                             f"allowed: {', '.join(PARTICIPANTS)}")
+        if args.sensor not in PRESET_NAMES:
+            raise ValueError(f"--sensor must be one of {', '.join(PRESET_NAMES)}, "
+                             f"got {args.sensor!r}")
+        executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
+        pmap = build_map(participants, sensor=args.sensor, executor=executor,
+                         progress=not args.no_progress)
+        out = save_map(pmap, args.out or default_map_path())
+    except (ValueError, SchedulerUnreachable) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.figure is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from psm.probability_map import plot_probability_map
+
+        fig = plot_probability_map(pmap)
+        args.figure.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.figure.with_name(f".tmp-{args.figure.name}")
+        fig.savefig(tmp, dpi=120, format="png")
+        tmp.replace(args.figure)
+    occupied = int((pmap.counts > 0).sum())
+    print(f"wrote {out}: {pmap.metadata['n_samples']} samples from "
+          f"{len(pmap.metadata['sources'])} trials, {occupied} of {pmap.counts.size} nodes "
+          f"occupied")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
