@@ -1,0 +1,467 @@
+"""``python -m scenarios.benchmark``: the paper's Table II from first principles, with baselines.
+
+::
+
+    python -m scenarios.benchmark --out bench-out            # default size
+    python -m scenarios.benchmark --quick --out bench-quick  # smoke run, < 2 minutes
+
+Every participant x speed x trial is simulated twice, without and with stumbles (``TrialKey(...,
+perturb=False/True)``, evaluation seeds, ``scenarios.seeds``), recorded through the simulated
+BNO055, and judged by the PSM (Table I, the participant's own ``m_b``, ``l_b``, ``r_b``, the
+packaged map built by ``scenarios.build_map`` from map seeds) and by every baseline of
+``scenarios.baselines`` on the same frames. Scoring is ``scenarios.evaluation`` (DESIGN.md
+section 5). Writes into ``--out``:
+
+* ``results.csv``: one row per trial x constraint x detector (``TrialScore.rows()``);
+* ``table.md``: (a) the Table II analogue, mean success % ± standard error over trials, beside the
+  paper's numbers, with (c) the baselines on the same trials; (b) per-participant success;
+  (d) pooled sensitivity, specificity and balanced accuracy, event detection rate per stumble
+  kind, median detection latency, and false alarms per hour on unperturbed trials;
+* ``table2.png``, ``participants.png``, ``events.png``.
+
+Nothing is cached: the results are a function of the arguments (and the code). No parameter is
+calibrated here (``table.md`` says so and why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from psm.default_map import load_default_map
+from scenarios.baselines import BASELINES
+from scenarios.dataset import atomic_write_bytes
+from scenarios.evaluation import CONSTRAINTS, EVENT_GRACE_S, TrialScore
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.pipeline import PSM_DETECTOR, evaluate_recording, simulate_and_record
+from scenarios.seeds import EVALUATION_SEED, check_evaluation_seed
+from sim.bno055 import PRESET_NAMES
+from sim.motions import SPEEDS
+from sim.participants import PARTICIPANTS
+from sim.trial import TrialKey
+
+PAPER_TABLE_II: dict[str, dict[str, float]] = {
+    "orientation": {"slow": 96.4, "medium": 91.0, "fast": 91.4},
+    "velocity": {"slow": 95.8, "medium": 92.8, "fast": 92.6},
+}
+"""The paper's Table II, success % per constraint and speed (low / medium / high)."""
+
+DEFAULT_TRIALS: int = 10
+"""Trials per participant and speed (each run clean and perturbed) of the default benchmark."""
+
+QUICK_TRIALS: int = 1
+DETECTORS: tuple[str, ...] = (PSM_DETECTOR, *BASELINES)
+CONSTRAINT_TITLES = {"orientation": "orientation", "velocity": "angular velocity"}
+
+CALIBRATION_NOTE = (
+    "No parameter was calibrated for this benchmark, and none on scored trials. The PSM runs "
+    "with Table I's values (m_b, l_b, r_b taken from each participant's body), the "
+    "interpretation options and the numeric choices the paper leaves open (prediction horizon "
+    "2, spectral window 32 samples) at their `psm.config.PSMParams` defaults, fixed before any "
+    "trial was scored; its probability map was built by `scenarios.build_map` from map-seed "
+    "trials (`scenarios.seeds.MAP_SEED`), disjoint from the evaluation seeds scored here. The "
+    "baselines use their published thresholds; their hold time and integration window are "
+    "fixed in `scenarios.baselines.BaselineConfig`. The calibration seed namespace "
+    "(`scenarios.seeds.CALIBRATION_SEED`) is reserved for any parameter that is calibrated "
+    "later; it was not used.")
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """The trials of a benchmark run.
+
+    Attributes:
+        participants, speeds: what to run (defaults: all).
+        trials: trials per (participant, speed); each is run without and with stumbles.
+        seed: base seed (an evaluation seed, ``scenarios.seeds``).
+        sensor: ``sim.bno055`` preset.
+    """
+
+    participants: tuple[str, ...] = tuple(PARTICIPANTS)
+    speeds: tuple[str, ...] = SPEEDS
+    trials: int = DEFAULT_TRIALS
+    seed: int = EVALUATION_SEED
+    sensor: str = "bno055"
+
+    def __post_init__(self) -> None:
+        for option, values, allowed in (("--participants", self.participants, PARTICIPANTS),
+                                        ("--speeds", self.speeds, SPEEDS)):
+            unknown = [v for v in values if v not in allowed]
+            if unknown or not values:
+                raise ValueError(f"{option}: unknown {', '.join(unknown) or '(none given)'}; "
+                                 f"allowed: {', '.join(allowed)}")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"--trials must be a positive integer, got {self.trials!r}")
+        check_evaluation_seed(self.seed)
+        if self.sensor not in PRESET_NAMES:
+            raise ValueError(f"--sensor must be one of {', '.join(PRESET_NAMES)}, "
+                             f"got {self.sensor!r}")
+
+    def keys(self) -> list[TrialKey]:
+        """Every scored trial, in a fixed order."""
+        return [TrialKey(participant=p, speed=s, seed=self.seed, trial=i, perturb=perturb)
+                for p in self.participants for s in self.speeds for i in range(self.trials)
+                for perturb in (False, True)]
+
+
+@dataclass(frozen=True)
+class BenchTask:
+    key: TrialKey
+    sensor: str
+
+
+def evaluate_trial(task: BenchTask) -> list[TrialScore]:
+    """Simulate, record and score one trial (PSM first, then the baselines)."""
+    return evaluate_recording(simulate_and_record(task.key, task.sensor))
+
+
+def run_benchmark(config: BenchmarkConfig, executor: ExecutorConfig,
+                  progress: bool = True) -> list[TrialScore]:
+    """Every detector's score on every trial of ``config``, in trial order."""
+    tasks = [BenchTask(k, config.sensor) for k in config.keys()]
+    per_trial = run_tasks(evaluate_trial, tasks, executor=executor,
+                          progress="benchmark" if progress else None)
+    return [s for scores in per_trial for s in scores]
+
+
+# ----- aggregation (pure functions of the tidy rows) -----
+
+def results_frame(scores: list[TrialScore]) -> pd.DataFrame:
+    """The tidy ``results.csv`` rows: one per trial x constraint x detector."""
+    return pd.DataFrame([row for s in scores for row in s.rows()])
+
+
+def mean_se(values: pd.Series) -> tuple[float, float, int]:
+    """(mean, standard error of the mean, n) of the non-missing values."""
+    v = values.dropna().to_numpy(dtype=float)
+    n = v.size
+    if n == 0:
+        return math.nan, math.nan, 0
+    se = float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    return float(v.mean()), se, n
+
+
+def success_table(df: pd.DataFrame, by: str) -> pd.DataFrame:
+    """Mean success % and its standard error per detector x constraint x ``by`` value."""
+    out = []
+    for (det, q, value), g in df.groupby(["detector", "constraint", by], sort=False):
+        m, se, n = mean_se(g["success_percent"])
+        out.append({"detector": det, "constraint": q, by: value, "mean": m, "se": se, "n": n})
+    return pd.DataFrame(out)
+
+
+def pooled_metrics(df: pd.DataFrame) -> pd.DataFrame:
+    """Per detector x constraint: frame sensitivity / specificity / balanced accuracy pooled over
+    every scored frame of every trial, unsafe-frame prevalence, and false alarms per hour on the
+    unperturbed trials (episodes per scored hour, trials weighted by duration)."""
+    out = []
+    for (det, q), g in df.groupby(["detector", "constraint"], sort=False):
+        tp, tn = g["true_positive"].sum(), g["true_negative"].sum()
+        fp, fn = g["false_positive"].sum(), g["false_negative"].sum()
+        sens = tp / (tp + fn) if tp + fn else math.nan
+        spec = tn / (tn + fp) if tn + fp else math.nan
+        clean = g[~g["perturb"]]
+        hours = clean["duration_s"].sum() / 3600.0
+        fah = float((clean["false_alarms_per_hour"] * clean["duration_s"] / 3600.0).sum()
+                    / hours) if hours > 0 else math.nan
+        out.append({"detector": det, "constraint": q, "frames": int(g["n_scored"].sum()),
+                    "unsafe_share": (tp + fn) / g["n_scored"].sum(), "sensitivity": sens,
+                    "specificity": spec, "balanced_accuracy": (sens + spec) / 2,
+                    "false_alarms_per_hour": fah, "clean_hours": hours})
+    return pd.DataFrame(out)
+
+
+def event_table(scores: list[TrialScore]) -> pd.DataFrame:
+    """Per detector x stumble kind: events, detected share, median latency from onset (s)."""
+    rows = [{"detector": s.detector, "kind": e.kind, "detected": e.detected,
+             "latency_s": e.latency_s} for s in scores for e in s.events]
+    if not rows:
+        return pd.DataFrame(columns=["detector", "kind", "events", "detected", "rate",
+                                     "median_latency_s"])
+    ev = pd.DataFrame(rows)
+    out = []
+    for (det, kind), g in ev.groupby(["detector", "kind"], sort=False):
+        lat = g["latency_s"].dropna()
+        out.append({"detector": det, "kind": kind, "events": len(g),
+                    "detected": int(g["detected"].sum()), "rate": float(g["detected"].mean()),
+                    "median_latency_s": float(lat.median()) if len(lat) else math.nan})
+    return pd.DataFrame(out)
+
+
+# ----- rendering -----
+
+def _cell(m: float, se: float) -> str:
+    if math.isnan(m):
+        return "—"
+    return f"{m:.1f} ± {se:.1f}" if not math.isnan(se) else f"{m:.1f}"
+
+
+def _num(x: float, fmt: str = "{:.3f}") -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
+
+
+def table2_markdown(tab: pd.DataFrame, speeds: tuple[str, ...]) -> str:
+    """Table II analogue: rows = paper and detectors, columns = constraint x speed."""
+    head = ["detector"] + [f"{CONSTRAINT_TITLES[q]} {s}" for q in CONSTRAINTS for s in speeds]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines.append("| paper (Table II) | " + " | ".join(
+        f"{PAPER_TABLE_II[q][s]:.1f}" for q in CONSTRAINTS for s in speeds) + " |")
+    for det in tab["detector"].unique():
+        cells = []
+        for q in CONSTRAINTS:
+            for s in speeds:
+                r = tab[(tab.detector == det) & (tab.constraint == q) & (tab.speed == s)]
+                cells.append(_cell(r["mean"].iloc[0], r["se"].iloc[0]) if len(r) else "—")
+        lines.append(f"| {det} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def participant_markdown(tab: pd.DataFrame) -> str:
+    parts = list(dict.fromkeys(tab["participant"]))
+    head = ["detector", "constraint", *parts]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for det in tab["detector"].unique():
+        for q in CONSTRAINTS:
+            cells = []
+            for p in parts:
+                r = tab[(tab.detector == det) & (tab.constraint == q) & (tab.participant == p)]
+                cells.append(_cell(r["mean"].iloc[0], r["se"].iloc[0]) if len(r) else "—")
+            lines.append(f"| {det} | {CONSTRAINT_TITLES[q]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def metrics_markdown(met: pd.DataFrame) -> str:
+    head = ["detector", "constraint", "scored frames", "unsafe share", "sensitivity",
+            "specificity", "balanced accuracy", "false alarms / h (clean)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in met.itertuples():
+        lines.append(f"| {r.detector} | {CONSTRAINT_TITLES[r.constraint]} | {r.frames} | "
+                     f"{_num(r.unsafe_share, '{:.4f}')} | {_num(r.sensitivity)} | "
+                     f"{_num(r.specificity)} | {_num(r.balanced_accuracy)} | "
+                     f"{_num(r.false_alarms_per_hour, '{:.1f}')} |")
+    return "\n".join(lines)
+
+
+def events_markdown(ev: pd.DataFrame) -> str:
+    head = ["detector", "stumble kind", "events", "detected", "detection rate",
+            "median latency (s)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in ev.itertuples():
+        lines.append(f"| {r.detector} | {r.kind} | {r.events} | {r.detected} | "
+                     f"{_num(r.rate, '{:.2f}')} | {_num(r.median_latency_s, '{:.2f}')} |")
+    return "\n".join(lines)
+
+
+def render_table(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore],
+                 map_provenance: str) -> str:
+    """The whole ``table.md``."""
+    speeds = tuple(s for s in SPEEDS if s in config.speeds)
+    n_trials = df[["participant", "speed", "trial", "perturb"]].drop_duplicates().shape[0]
+    all_tab = success_table(df, "speed")
+    pert_tab = success_table(df[df["perturb"]], "speed")
+    part_tab = success_table(df[df["detector"] == PSM_DETECTOR].assign(
+        detector=PSM_DETECTOR), "participant")
+    part_base = success_table(df[df["detector"] == "always_safe"], "participant")
+    met = pooled_metrics(df)
+    ev = event_table(scores)
+    psm_se = all_tab[all_tab.detector == PSM_DETECTOR]["se"]
+    return "\n".join([
+        "# Benchmark: success % of the PSM beside baselines (Table II analogue)",
+        "",
+        f"Trials: participants {', '.join(config.participants)}; speeds {', '.join(speeds)}; "
+        f"{config.trials} trial(s) per participant and speed, each run without and with "
+        f"stumbles: {n_trials} trials scored. Base seed {config.seed} (evaluation namespace). "
+        f"Sensor preset `{config.sensor}`. Every detector is scored on the same frames "
+        f"(after the PSM's error window fills; `scenarios.evaluation`).",
+        "",
+        f"Calibration: {CALIBRATION_NOTE}",
+        "",
+        f"Probability map: {map_provenance}",
+        "",
+        "## (a, c) Mean success % per speed, all trials (± standard error over trials)",
+        "",
+        table2_markdown(all_tab, speeds),
+        "",
+        f"Largest standard error of the PSM's cells: {np.nanmax(psm_se):.2f} points."
+        if psm_se.notna().any() else "Standard errors need at least two trials per cell.",
+        "",
+        "A frame counts as correct when the detector's flag equals the twin label "
+        "(DESIGN.md section 5); `always_safe` never flags, so its success % is the share of "
+        "safe frames.",
+        "",
+        "### Perturbed trials only",
+        "",
+        table2_markdown(pert_tab, speeds),
+        "",
+        "## (b) Success % per participant (all speeds and trials)",
+        "",
+        participant_markdown(pd.concat([part_tab, part_base], ignore_index=True)),
+        "",
+        "## (d) Frame metrics pooled over all scored frames",
+        "",
+        metrics_markdown(met),
+        "",
+        "False alarms per hour: flagged episodes (closer than 1 s merged) per scored hour of the "
+        "unperturbed trials, where no frame is unsafe. Baselines flag both constraints alike.",
+        "",
+        f"## (d) Event detection per stumble kind (flag on either constraint between onset and "
+        f"end + {EVENT_GRACE_S:g} s)",
+        "",
+        events_markdown(ev),
+        "",
+    ])
+
+
+def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
+             ) -> dict[str, bytes]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = [s for s in SPEEDS if s in config.speeds]
+    detectors = list(dict.fromkeys(df["detector"]))
+    tab = success_table(df, "speed")
+    figs: dict[str, bytes] = {}
+
+    def png(fig) -> bytes:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        return buf.getvalue()
+
+    # (a, c) Table II analogue
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    width = 0.8 / len(detectors)
+    x = np.arange(len(speeds))
+    for ax, q in zip(axes, CONSTRAINTS, strict=True):
+        for k, det in enumerate(detectors):
+            r = tab[(tab.detector == det) & (tab.constraint == q)].set_index("speed")
+            ax.bar(x + (k - (len(detectors) - 1) / 2) * width,
+                   [r["mean"].get(s, np.nan) for s in speeds], width,
+                   yerr=[np.nan_to_num(r["se"].get(s, np.nan)) for s in speeds],
+                   label=det, capsize=2)
+        ax.plot(x, [PAPER_TABLE_II[q][s] for s in speeds], "k*", ms=12, label="paper")
+        ax.set_xticks(x, speeds)
+        ax.set_title(f"success %: {CONSTRAINT_TITLES[q]}")
+        ax.set_xlabel("speed")
+        ax.set_ylim(0, 100)
+    axes[0].set_ylabel("mean success % (± SE)")
+    axes[1].legend(loc="lower right", fontsize=8)
+    figs["table2.png"] = png(fig)
+
+    # (b) per participant (PSM, with always_safe as reference)
+    parts = list(dict.fromkeys(df["participant"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    ptab = success_table(df[df.detector == PSM_DETECTOR], "participant")
+    btab = success_table(df[df.detector == "always_safe"], "participant")
+    xp = np.arange(len(parts))
+    for ax, q in zip(axes, CONSTRAINTS, strict=True):
+        r = ptab[ptab.constraint == q].set_index("participant")
+        b = btab[btab.constraint == q].set_index("participant")
+        ax.bar(xp, [r["mean"][p] for p in parts], 0.6,
+               yerr=[np.nan_to_num(r["se"][p]) for p in parts], capsize=3, label="PSM")
+        ax.plot(xp, [b["mean"][p] for p in parts], "k_", ms=30, mew=2, label="always_safe")
+        ax.set_xticks(xp, parts)
+        ax.set_title(f"PSM success per participant: {CONSTRAINT_TITLES[q]}")
+        ax.set_ylim(0, 100)
+    axes[0].set_ylabel("mean success % (± SE)")
+    axes[1].legend(loc="lower right")
+    figs["participants.png"] = png(fig)
+
+    # (d) event detection per kind
+    ev = event_table(scores)
+    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    kinds = list(dict.fromkeys(ev["kind"])) if len(ev) else []
+    xk = np.arange(len(kinds))
+    for k, det in enumerate(detectors):
+        r = ev[ev.detector == det].set_index("kind") if len(ev) else ev
+        ax.bar(xk + (k - (len(detectors) - 1) / 2) * width,
+               [r["rate"].get(kind, np.nan) for kind in kinds], width, label=det)
+    ax.set_xticks(xk, kinds)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("event detection rate")
+    ax.set_title("stumbles detected (either constraint)")
+    ax.legend(fontsize=8)
+    figs["events.png"] = png(fig)
+    return figs
+
+
+def write_outputs(out: Path, config: BenchmarkConfig, scores: list[TrialScore]) -> pd.DataFrame:
+    """Write results.csv, table.md and the figures into ``out`` (each file atomically)."""
+    df = results_frame(scores)
+    pmap = load_default_map()
+    provenance = pmap.metadata.get("provenance", "(no provenance recorded)")
+    atomic_write_bytes(out / "results.csv", df.to_csv(index=False).encode("utf-8"))
+    atomic_write_bytes(out / "table.md",
+                       render_table(config, df, scores, provenance).encode("utf-8"))
+    for name, data in _figures(config, df, scores).items():
+        atomic_write_bytes(out / name, data)
+    return df
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.benchmark",
+        description="Table II analogue: the PSM's success % per constraint and speed beside "
+                    "baselines, with sensitivity, specificity, event detection and false alarms.")
+    parser.add_argument("--trials", type=int, default=None,
+                        help=f"trials per participant and speed, each run clean and perturbed "
+                             f"(default {DEFAULT_TRIALS}; --quick: {QUICK_TRIALS})")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke run: {QUICK_TRIALS} trial per participant and speed")
+    parser.add_argument("--out", type=Path, default=Path("benchmark-out"),
+                        help="output folder (default benchmark-out)")
+    parser.add_argument("--participants", default=",".join(PARTICIPANTS),
+                        help="comma-separated participant ids (default all)")
+    parser.add_argument("--speeds", default=",".join(SPEEDS),
+                        help="comma-separated speeds (default all)")
+    parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
+                        help=f"base seed, an evaluation seed (default {EVALUATION_SEED})")
+    parser.add_argument("--sensor", default="bno055",
+                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="local worker processes (default: the CPU count)")
+    where.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    trials = args.trials if args.trials is not None else (
+        QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
+    start = time.perf_counter()
+    try:
+        config = BenchmarkConfig(participants=_csv(args.participants), speeds=_csv(args.speeds),
+                                 trials=trials, seed=args.seed, sensor=args.sensor)
+        executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
+        scores = run_benchmark(config, executor, progress=not args.no_progress)
+    except (ValueError, SchedulerUnreachable) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    write_outputs(args.out, config, scores)
+    table = (args.out / "table.md").read_text()
+    section = table.split("## (a, c)")[1].split("### Perturbed")[0]
+    print("## (a, c)" + section.rstrip())
+    print(f"\nwrote {args.out}/table.md, results.csv, table2.png, participants.png, events.png "
+          f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

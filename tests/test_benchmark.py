@@ -1,0 +1,87 @@
+"""scenarios.benchmark on a tiny set: files written, the trivial baseline beside the PSM."""
+
+import math
+
+import pandas as pd
+import pytest
+
+from scenarios.benchmark import (
+    PAPER_TABLE_II,
+    BenchmarkConfig,
+    main,
+    mean_se,
+    pooled_metrics,
+)
+from scenarios.evaluation import CONSTRAINTS
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    assert main(["--participants", "p1", "--speeds", "fast", "--trials", "1", "--workers", "1",
+                 "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_files_exist_and_rows_cover_every_trial_constraint_and_detector(tiny):
+    for name in ("table.md", "results.csv", "table2.png", "participants.png", "events.png"):
+        assert (tiny / name).stat().st_size > 0, name
+    df = pd.read_csv(tiny / "results.csv")
+    assert set(df["detector"]) == {"psm", "always_safe", "bourke_lyons_2008", "bourke_2007_acc"}
+    assert len(df) == 2 * len(CONSTRAINTS) * 4  # clean + perturbed, 2 constraints, 4 detectors
+    assert set(df["perturb"]) == {False, True}
+    # every detector scored on the same frames of the same trial
+    assert df.groupby(["trial", "perturb", "constraint"])["n_scored"].nunique().eq(1).all()
+    safe = df[df.detector == "always_safe"]
+    assert (safe["false_positive"] == 0).all() and (safe["true_positive"] == 0).all()
+
+
+def test_table_shows_the_trivial_baseline_beside_the_psm_and_the_paper(tiny):
+    table = (tiny / "table.md").read_text()
+    section = table.split("## (a, c)")[1].split("###")[0]
+    lines = [ln for ln in section.splitlines() if ln.startswith("| ")]
+    names = [ln.split("|")[1].strip() for ln in lines]
+    assert names[:4] == ["detector", "paper (Table II)", "psm", "always_safe"]
+    assert f"{PAPER_TABLE_II['orientation']['fast']:.1f}" in lines[1]
+    assert "No parameter was calibrated" in table and "calibrat" in table
+    assert "Event detection per stumble kind" in table
+
+
+def test_always_safe_success_is_the_safe_share(tiny):
+    df = pd.read_csv(tiny / "results.csv")
+    safe = df[df.detector == "always_safe"]
+    share = 100.0 * safe["true_negative"] / safe["n_scored"]
+    assert (abs(safe["success_percent"] - share) < 1e-9).all()
+
+
+def test_mean_se_and_pooled_metrics():
+    m, se, n = mean_se(pd.Series([90.0, 92.0, 94.0, None]))
+    assert (m, n) == (92.0, 3) and math.isclose(se, 2.0 / math.sqrt(3))
+    rows = pd.DataFrame([
+        {"detector": "d", "constraint": "velocity", "true_positive": 3, "true_negative": 90,
+         "false_positive": 5, "false_negative": 2, "n_scored": 100, "perturb": True,
+         "duration_s": 10.0, "false_alarms_per_hour": None},
+        {"detector": "d", "constraint": "velocity", "true_positive": 0, "true_negative": 99,
+         "false_positive": 1, "false_negative": 0, "n_scored": 100, "perturb": False,
+         "duration_s": 36.0, "false_alarms_per_hour": 100.0},
+    ])
+    met = pooled_metrics(rows).iloc[0]
+    assert math.isclose(met["sensitivity"], 3 / 5) and math.isclose(met["specificity"], 189 / 195)
+    assert math.isclose(met["false_alarms_per_hour"], 100.0)
+    assert math.isclose(met["unsafe_share"], 5 / 200)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--participants", "p7"], "--participants: unknown p7"),
+    (["--trials", "0"], "--trials must be a positive integer"),
+    (["--seed", "2000000"], "--seed must be in [0, 1000000)"),
+])
+def test_bad_input(tmp_path, capsys, args, message):
+    assert main(["--out", str(tmp_path / "x"), "--no-progress", *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_config_keys_run_each_trial_clean_and_perturbed():
+    keys = BenchmarkConfig(participants=("p1", "p2"), speeds=("fast",), trials=2).keys()
+    assert len(keys) == 8 and sum(k.perturb for k in keys) == 4
