@@ -18,6 +18,7 @@ Default output: the packaged map the PSM loads when given none (``psm/data/defau
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -114,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sensor", default="bno055",
                         help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="local worker processes (default: the CPU count)")
     where.add_argument("--scheduler", default=None, help="Dask scheduler address")
     parser.add_argument("--figure", type=Path, default=None,
                         help="also write a heat map of the map (PNG) here")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -229,8 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sensor", default="bno055",
                         help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=1,
-                       help="local worker processes (default 1)")
+    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="local worker processes (default: the CPU count; 1 runs in this "
+                            "process)")
     where.add_argument("--scheduler", default=None,
                        help="Dask scheduler address, e.g. tcp://host:8786")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
