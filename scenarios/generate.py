@@ -31,6 +31,7 @@ from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+from tqdm import tqdm
 
 from scenarios.dataset import (
     REQUEST_FILE,
@@ -49,6 +50,9 @@ from sim.participants import PARTICIPANTS
 from sim.recording import METADATA_KEY, recording_table
 from sim.seeding import stream
 from sim.trial import TrialKey
+
+BATCH_TASKS = 64
+"""Trials handed to the executor at a time (each result is a trial file's bytes, ~0.5-1 MB)."""
 
 PERTURB_STREAM = "dataset"
 """Name of the per-trial stream whose first uniform draw decides whether the trial is perturbed."""
@@ -179,16 +183,24 @@ def generate(out: Path, request: GenerateRequest, executor: ExecutorConfig,
     keys = plan_trials(request)
     todo = [TrialTask(k, request.sensor) for k in keys if file_name(k) not in done]
 
-    def write(i: int, data: bytes) -> None:
-        atomic_write_bytes(trial_path(out, file_name(todo[i].key)), data)
-
+    bar = tqdm(total=len(keys), initial=len(keys) - len(todo), desc="generate", unit="trial",
+               disable=not progress)
     try:
-        run_tasks(compute_trial, todo, executor=executor, on_result=write,
-                  progress="generate" if progress else None)
+        # Batches bound the memory: run_tasks keeps every result of a call until it returns.
+        for start in range(0, len(todo), BATCH_TASKS):
+            batch = todo[start:start + BATCH_TASKS]
+
+            def write(i: int, data: bytes, batch=batch) -> None:
+                atomic_write_bytes(trial_path(out, file_name(batch[i].key)), data)
+                bar.update(1)
+
+            run_tasks(compute_trial, batch, executor=executor, on_result=write)
     except SchedulerUnreachable:
         if created:  # nothing was computed: leave no folder behind
             _remove_empty_dataset(out)
         raise
+    finally:
+        bar.close()
     entries = [manifest_entry(trial_path(out, file_name(k))) for k in keys]
     return write_manifest(out, req, entries)
 
