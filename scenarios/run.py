@@ -1,0 +1,355 @@
+"""``python -m scenarios.run``: one trial end to end, simulation -> BNO055 -> PSM -> scores.
+
+::
+
+    python -m scenarios.run --speed fast --perturb [--participant p1] [--seed 0]
+        [--sensor bno055] [--map FILE] [--out DIR] [--video FILE.mp4]
+
+simulates the trial (``sim.trial.simulate_trial``), records it through the simulated BNO055
+(``sim.recording.record``), runs the PSM on the recording (``psm.model.PSM`` with the
+participant's m_b and l_b), scores the PSM and the baselines against the twin labels
+(``scenarios.evaluation``), prints the per-segment table, the scores and the events, and writes
+into ``--out`` (default ``runs/<speed>-<perturbed|clean>-<seed>/``):
+
+==========================  ===============================================================
+``recording.parquet``       the recording with its metadata (``sim.recording.write_recording``)
+``psm.parquet``             the PSM's output, one row per recording row (``psm.model.COLUMNS``)
+``summary.json``            ``TrialScore.summary()`` keys of the PSM at top level, plus
+                            ``segments``, ``key``, ``perturbations`` and ``baselines``
+``config.json``             the resolved configuration (key, sensor, PSMParams, map, version)
+``trunk.png``               true trunk angles and angular velocity, segments and stumbles
+``sensor.png``              measured vs true sensor signals (``scenarios.sensor_figures``)
+``psm_tracking.png``        measured vs pendulum orientation and angular velocity
+``psm_errors.png``          e_θ, e_ω, E_θ, E_ω with ε_e,m / ε_e,c and the window spectrum
+``safety_levels.png``       the PSM's levels with the unsafe labels and stumbles shaded
+``keyframes.png``           one rendered frame per segment
+==========================  ===============================================================
+
+Everything is built in a temporary sibling folder and renamed into place at the end, so a failed
+or interrupted run leaves no half-written output folder; an existing folder of the same name is
+replaced only then, and only if it is empty or an earlier output of this command.
+"""
+
+from __future__ import annotations
+
+import os
+
+# Rendering needs an offscreen GL context, chosen when mujoco is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+COMMAND = "scenarios.run"
+RATE_HZ = 100.0
+"""Nominal sample rate the PSM is configured for, Hz (the BNO055's fusion output rate)."""
+VIDEO_FPS = 25.0
+FRAME_WIDTH, FRAME_HEIGHT = 480, 360
+"""Rendered frame size, px (modest: rendering is slow on software GL)."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The resolved command-line options."""
+
+    speed: str
+    perturb: bool
+    participant: str
+    seed: int
+    sensor: str
+    map_path: Path | None
+    out: Path
+    video: Path | None
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0; got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0; got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from sim.bno055 import PRESET_NAMES
+    from sim.motions import SPEEDS
+    from sim.participants import PARTICIPANTS
+
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.run",
+        description="Run one bed-to-toilet trial end to end: MuJoCo simulation -> simulated "
+                    "chest BNO055 -> PSM -> scores against the twin labels; print the per-segment "
+                    "table and the scores, write recording, PSM output, summary, config, figures "
+                    "and keyframes into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--speed", choices=SPEEDS, default="medium",
+                        help="motion speed preset (durations x1.5 slow, x1 medium, x0.65 fast)")
+    parser.add_argument("--perturb", action="store_true",
+                        help="inject stumbles (kind, onset s, duration s, magnitude drawn from "
+                             "the seed); labels by the twin method")
+    parser.add_argument("--participant", choices=tuple(PARTICIPANTS), default="p1",
+                        help="participant preset (body size; the PSM uses its m_b kg, l_b m)")
+    parser.add_argument("--seed", type=_non_negative_int, default=0,
+                        help="base seed (integer >= 0) of motion, stumbles and sensor")
+    parser.add_argument("--sensor", choices=PRESET_NAMES, default="bno055",
+                        help="simulated BNO055 preset (sim.bno055)")
+    parser.add_argument("--map", type=Path, default=None, metavar="FILE",
+                        help="probability map .npz (psm.probability_map); default: the packaged "
+                             "map (psm.default_map)")
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help="output folder; default runs/<speed>-<perturbed|clean>-<seed>/")
+    parser.add_argument("--video", type=Path, default=None, metavar="FILE.mp4",
+                        help=f"also render the whole trial to this MP4 ({VIDEO_FPS:g} fps, "
+                             f"{FRAME_WIDTH}x{FRAME_HEIGHT} px, segment, stumble and live PSM "
+                             "level written on each frame; slow on software GL)")
+    return parser
+
+
+def default_out(speed: str, perturb: bool, seed: int) -> Path:
+    return Path("runs") / f"{speed}-{'perturbed' if perturb else 'clean'}-{seed}"
+
+
+def _is_replaceable(folder: Path) -> bool:
+    """An existing ``--out`` may be replaced if empty or an earlier output of this command."""
+    if not any(folder.iterdir()):
+        return True
+    try:
+        return json.loads((folder / "config.json").read_text()).get("command") == COMMAND
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _writable_dir(folder: Path) -> str | None:
+    """Why files cannot be created in ``folder`` (None if they can)."""
+    if not folder.exists():
+        return f"{folder} does not exist"
+    if not folder.is_dir():
+        return f"{folder} is not a folder"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"{folder} is not writable"
+    return None
+
+
+def resolve_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> RunOptions:
+    """Check the paths before any work; ``parser.error`` (exit 2, one line) on bad input."""
+    out = args.out if args.out is not None else default_out(args.speed, args.perturb, args.seed)
+    out = Path(os.path.abspath(out))
+    if out.exists() and not out.is_dir():
+        parser.error(f"argument --out: {out} exists and is not a folder")
+    if out.is_dir() and not _is_replaceable(out):
+        parser.error(f"argument --out: {out} exists and is neither empty nor an earlier "
+                     f"{COMMAND} output (no config.json from it); choose another folder")
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"argument --out: cannot create {parent} ({exc.strerror or exc})")
+    if (why := _writable_dir(parent)) is not None:
+        parser.error(f"argument --out: {why}")
+    video = None
+    if args.video is not None:
+        video = Path(os.path.abspath(args.video))
+        if video.suffix.lower() != ".mp4":
+            parser.error(f"argument --video: must be a .mp4 file; got {args.video}")
+        if video.is_dir():
+            parser.error(f"argument --video: {video} is a folder")
+        if (why := _writable_dir(video.parent)) is not None:
+            parser.error(f"argument --video: {why}")
+    if args.map is not None and not args.map.is_file():
+        parser.error(f"argument --map: {args.map} is not a file")
+    return RunOptions(speed=args.speed, perturb=args.perturb, participant=args.participant,
+                      seed=args.seed, sensor=args.sensor, map_path=args.map, out=out, video=video)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.write_text(json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
+
+
+def _map_provenance(pmap, map_path: Path | None) -> dict:
+    from psm.default_map import default_map_path
+
+    meta = dict(pmap.metadata)
+    return {"path": str(map_path) if map_path is not None else str(default_map_path()),
+            "packaged_default": map_path is None,
+            "provenance": meta.get("provenance"),
+            "sources": meta.get("sources"),
+            "n_samples": meta.get("n_samples"),
+            "metadata": meta}
+
+
+def _title(key) -> str:
+    return (f"{key.participant} {key.speed} seed {key.seed} "
+            f"{'perturbed' if key.perturb else 'clean'}")
+
+
+def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
+    """The pipeline for validated options; returns the exit code."""
+    from psm.config import PSMParams
+    from psm.default_map import load_default_map
+    from psm.model import PSM
+    from psm.probability_map import MapFileError, load_map
+    from scenarios.baselines import BASELINES, BaselineConfig
+    from scenarios.evaluation import psm_flags, same_flags, score_trial
+    from scenarios.keyframes import write_keyframes, write_video
+    from scenarios.sensor_figures import plot_measured_vs_true
+    from scenarios.trial_figures import (
+        plot_psm_errors,
+        plot_psm_tracking,
+        plot_safety_levels,
+        plot_trunk,
+    )
+    from scenarios.trial_table import (
+        format_events,
+        format_scores,
+        format_segment_table,
+        segment_stats,
+    )
+    from sim.bno055 import config_to_dict, preset
+    from sim.recording import package_version, record, write_recording
+    from sim.trial import SimulationConfig, TrialKey, simulate_trial
+    from sim.world import build_model
+
+    try:
+        pmap = load_map(opts.map_path) if opts.map_path is not None else load_default_map()
+    except MapFileError as exc:
+        parser.error(f"argument --map: {exc}")
+    key = TrialKey(participant=opts.participant, speed=opts.speed, seed=opts.seed, trial=0,
+                   perturb=opts.perturb)
+    sim_config = SimulationConfig()
+    t_start = time.perf_counter()
+    print(f"simulating {key.name()} ...", flush=True)
+    trial = simulate_trial(key, sim_config)
+    recording = record(trial, opts.sensor)
+    params = PSMParams(m_b=trial.participant.m_b, l_b=trial.participant.l_b)
+    try:
+        psm = PSM(rate_hz=RATE_HZ, params=params, pmap=pmap)
+    except MapFileError as exc:
+        parser.error(f"argument --map: {exc}")
+    psm_frame = psm.run(recording.frame)
+    frame, meta = recording.frame, recording.metadata
+    flags, scored = psm_flags(psm_frame)
+    psm_score = score_trial(frame, meta, flags, scored, detector="psm")
+    baseline_cfg = BaselineConfig()
+    baselines = {name: score_trial(frame, meta, same_flags(fn(frame, baseline_cfg)), scored,
+                                   detector=name).summary()
+                 for name, fn in BASELINES.items()}
+    stats = segment_stats(frame, trial.segments, flags, scored)
+    summary = {**psm_score.summary(),
+               "key": key.to_dict(),
+               "duration_s": trial.duration_s,
+               "frames": len(frame),
+               "scored_frames": int(scored.sum()),
+               "perturbations": [p.to_dict() for p in trial.perturbations],
+               "segments": stats,
+               "baselines": baselines,
+               "mujoco_warnings": trial.warnings}
+    config = {"command": COMMAND,
+              "package_version": package_version(),
+              "key": key.to_dict(),
+              "simulation": asdict(sim_config),
+              "participant": trial.participant.to_dict(),
+              "model_hash": trial.model_hash,
+              "sensor_preset": opts.sensor,
+              "sensor": config_to_dict(preset(opts.sensor)),
+              "psm": {"rate_hz": RATE_HZ, "params": params.to_dict(),
+                      "map": _map_provenance(pmap, opts.map_path)},
+              "baselines": asdict(baseline_cfg),
+              "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
+                         "video_fps": VIDEO_FPS,
+                         "video": str(opts.video) if opts.video else None}}
+
+    print()
+    print(format_segment_table(stats))
+    print()
+    shown = {"psm": psm_score.summary(), **baselines}
+    print(format_scores(shown))
+    print()
+    print(format_events(summary["events"]))
+    if trial.perturbations:
+        print(f"detected {summary['detected_events']} of {len(trial.perturbations)} stumble(s); "
+              f"median latency {summary['latency_s'] if summary['latency_s'] is not None else '-'}"
+              " s")
+    segs = [(s.name, s.start_s, s.end_s) for s in trial.segments]
+    perts = meta["perturbations"]
+    title = _title(key)
+    out = opts.out
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp_video = None
+    try:
+        write_recording(tmp / "recording.parquet", recording)
+        psm_frame.to_parquet(tmp / "psm.parquet", index=False)
+        _write_json(tmp / "summary.json", summary)
+        _write_json(tmp / "config.json", config)
+        plot_trunk(frame, segs, perts, tmp / "trunk.png", title=title)
+        plot_measured_vs_true(frame, tmp / "sensor.png",
+                              title=f"{title}: measured ({opts.sensor}) vs true")
+        plot_psm_tracking(psm_frame, segs, perts, tmp / "psm_tracking.png", title=title)
+        plot_psm_errors(psm_frame, params, RATE_HZ, perts, tmp / "psm_errors.png", title=title)
+        plot_safety_levels(frame, psm_frame, segs, perts, tmp / "safety_levels.png", title=title)
+        model = build_model(trial.participant)
+        write_keyframes(trial, model, tmp / "keyframes.png", width=FRAME_WIDTH,
+                        height=FRAME_HEIGHT)
+        if opts.video is not None:
+            tmp_video = opts.video.with_name(f".tmp-run-{opts.video.name}")
+            write_video(trial, model, psm_frame, tmp_video, fps=VIDEO_FPS, width=FRAME_WIDTH,
+                        height=FRAME_HEIGHT)
+        _replace_folder(tmp, out)
+        if tmp_video is not None:
+            os.replace(tmp_video, opts.video)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        if tmp_video is not None:
+            tmp_video.unlink(missing_ok=True)
+
+    print()
+    files = sorted(p.name for p in out.iterdir())
+    print(f"wrote {out}/: {', '.join(files)}")
+    if opts.video is not None:
+        print(f"wrote {opts.video}")
+    print(f"done in {time.perf_counter() - t_start:.1f} s")
+    return 0
+
+
+def _replace_folder(tmp: Path, out: Path) -> None:
+    """Move the finished ``tmp`` folder to ``out``, replacing an earlier run there.
+
+    The temporary folder and files were created private (``tempfile``); they get the modes of a
+    normally created folder and files (umask applied) before the rename.
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)
+    for f in tmp.iterdir():
+        f.chmod(0o666 & ~umask)
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+    try:
+        os.replace(tmp, out)
+    except OSError:
+        if old is not None:
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    opts = resolve_options(parser, args)
+    return run(opts, parser)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
