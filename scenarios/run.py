@@ -148,6 +148,9 @@ def resolve_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -
         parser.error(f"argument --out: {out} exists and is neither empty nor an earlier "
                      f"{COMMAND} output (no config.json from it); choose another folder")
     parent = out.parent
+    existing = next(p for p in (parent, *parent.parents) if p.exists())
+    if not existing.is_dir():
+        parser.error(f"argument --out: {existing} is a file, not a folder")
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -192,10 +195,30 @@ def _title(key) -> str:
 
 def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
     """The pipeline for validated options; returns the exit code."""
-    from psm.config import PSMParams
     from psm.default_map import load_default_map
-    from psm.model import PSM
     from psm.probability_map import MapFileError, load_map
+
+    try:
+        pmap = load_map(opts.map_path) if opts.map_path is not None else load_default_map()
+    except MapFileError as exc:
+        parser.error(f"argument --map: {exc}")
+    out = opts.out
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    except OSError as exc:
+        parser.error(f"argument --out: cannot write in {out.parent} ({exc.strerror or exc})")
+    try:
+        return _run_in(tmp, opts, parser, pmap)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) -> int:
+    """Simulate, record, run the PSM, score, print, and build the output in ``tmp``."""
+    from psm.config import PSMParams
+    from psm.model import PSM
+    from psm.probability_map import MapFileError
     from scenarios.baselines import BASELINES, BaselineConfig
     from scenarios.evaluation import psm_flags, same_flags, score_trial
     from scenarios.keyframes import write_keyframes, write_video
@@ -217,10 +240,6 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
     from sim.trial import SimulationConfig, TrialKey, simulate_trial
     from sim.world import build_model
 
-    try:
-        pmap = load_map(opts.map_path) if opts.map_path is not None else load_default_map()
-    except MapFileError as exc:
-        parser.error(f"argument --map: {exc}")
     key = TrialKey(participant=opts.participant, speed=opts.speed, seed=opts.seed, trial=0,
                    perturb=opts.perturb)
     sim_config = SimulationConfig()
@@ -281,7 +300,6 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
     perts = meta["perturbations"]
     title = _title(key)
     out = opts.out
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     tmp_video = None
     try:
         write_recording(tmp / "recording.parquet", recording)
@@ -305,8 +323,6 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
         if tmp_video is not None:
             os.replace(tmp_video, opts.video)
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
         if tmp_video is not None:
             tmp_video.unlink(missing_ok=True)
 
