@@ -78,6 +78,15 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: ...)`` except for flags and options whose default is described."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None or action.default is False:
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from sim.bno055 import PRESET_NAMES
     from sim.motions import SPEEDS
@@ -89,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "chest BNO055 -> PSM -> scores against the twin labels; print the per-segment "
                     "table and the scores, write recording, PSM output, summary, config, figures "
                     "and keyframes into --out.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=_HelpFormatter)
     parser.add_argument("--speed", choices=SPEEDS, default="medium",
                         help="motion speed preset (durations x1.5 slow, x1 medium, x0.65 fast)")
     parser.add_argument("--perturb", action="store_true",
