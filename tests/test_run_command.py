@@ -294,3 +294,11 @@ def test_write_video_two_frames(tmp_path):
     frames = imageio.mimread(path, format="FFMPEG")
     assert len(frames) == 2
     assert frames[0].shape == (120, 160, 3)
+
+
+def test_corrupt_map_file_is_a_clear_error_before_any_work(tmp_path, capsys):
+    bad = tmp_path / "map.npz"
+    bad.write_bytes(b"not an npz")
+    line = _error(["--speed", "fast", "--map", str(bad), "--out", str(tmp_path / "run")], capsys)
+    assert "--map" in line and "corrupt" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.npz"]
