@@ -188,7 +188,8 @@ def plot_safety_levels(rec: pd.DataFrame, psm: pd.DataFrame, segments, perturbat
         shade_segments(ax, segments, label=ax is axes[0])
         shade_mask(ax, t, rec[label_col].to_numpy(dtype=bool), color="tab:purple", alpha=0.35,
                    label="unsafe (twin label)")
-        shade_mask(ax, t, warm, color="0.75", alpha=0.6, label="warm-up (not scored)")
+        shade_mask(ax, t, warm, color="tab:cyan", alpha=0.25,
+                   label="warm-up (not scored)")
         shade_stumbles(ax, perturbations, text=ax is axes[0])
         levels = psm[level_col].astype(str).to_numpy()
         codes = np.array([LEVELS.index(v) for v in levels])
