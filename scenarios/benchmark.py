@@ -321,6 +321,12 @@ def render_table(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialSc
     ])
 
 
+def _floor(values: pd.Series) -> float:
+    """Lower y limit of a success % axis: 10 % steps below the smallest value, at least 0."""
+    lo = float(np.nanmin(values.to_numpy(dtype=float))) if len(values) else 0.0
+    return max(0.0, 10.0 * math.floor((lo - 2.0) / 10.0))
+
+
 def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
              ) -> dict[str, bytes]:
     import matplotlib
@@ -354,8 +360,8 @@ def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
         ax.set_xticks(x, speeds)
         ax.set_title(f"success %: {CONSTRAINT_TITLES[q]}")
         ax.set_xlabel("speed")
-        ax.set_ylim(0, 100)
-    axes[0].set_ylabel("mean success % (± SE)")
+        ax.set_ylim(_floor(tab["mean"]), 100.5)
+    axes[0].set_ylabel("mean success % (± SE; axis not from 0)")
     axes[1].legend(loc="lower right", fontsize=8)
     figs["table2.png"] = png(fig)
 
@@ -373,7 +379,7 @@ def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
         ax.plot(xp, [b["mean"][p] for p in parts], "k_", ms=30, mew=2, label="always_safe")
         ax.set_xticks(xp, parts)
         ax.set_title(f"PSM success per participant: {CONSTRAINT_TITLES[q]}")
-        ax.set_ylim(0, 100)
+        ax.set_ylim(_floor(ptab["mean"]), 100.5)
     axes[0].set_ylabel("mean success % (± SE)")
     axes[1].legend(loc="lower right")
     figs["participants.png"] = png(fig)
