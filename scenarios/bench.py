@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     t_pe2e = _best_of(args.repeats, lambda: end_to_end(pkey))
     bench_cfg = BenchmarkConfig(participants=(args.participant,), trials=args.bench_trials)
     t0 = time.perf_counter()
-    scores = run_benchmark(bench_cfg, ExecutorConfig(workers=1), progress=False)
+    scores = run_benchmark(bench_cfg, ExecutorConfig(workers=1), progress=False).scores
     t_bench = time.perf_counter() - t0
     recorded_s = sum(s.duration_s for s in scores if s.detector == "psm")
 

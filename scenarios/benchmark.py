@@ -19,6 +19,10 @@ section 5). Writes into ``--out``:
   kind, median detection latency, and false alarms per hour on unperturbed trials;
 * ``table2.png``, ``participants.png``, ``events.png``.
 
+Each trial's clean run is its perturbed run's twin (same seed key, identical before the first
+stumble), so every event detection rate is shown beside the rate at which the same detector flags
+the same windows of the twin, where nothing happened: its chance level.
+
 Nothing is cached: the results are a function of the arguments (and the code). No parameter is
 calibrated here (``table.md`` says so and why).
 """
@@ -40,9 +44,9 @@ import pandas as pd
 from psm.default_map import load_default_map
 from scenarios.baselines import BASELINES
 from scenarios.dataset import atomic_write_bytes
-from scenarios.evaluation import CONSTRAINTS, EVENT_GRACE_S, TrialScore
+from scenarios.evaluation import CONSTRAINTS, EVENT_GRACE_S, TrialScore, score_trial
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
-from scenarios.pipeline import PSM_DETECTOR, evaluate_recording, simulate_and_record
+from scenarios.pipeline import PSM_DETECTOR, detector_flags, simulate_and_record
 from scenarios.seeds import EVALUATION_SEED, check_evaluation_seed
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
@@ -115,22 +119,53 @@ class BenchmarkConfig:
 
 @dataclass(frozen=True)
 class BenchTask:
-    key: TrialKey
+    """A trial's unperturbed and perturbed runs (same seed key: the clean run is the twin)."""
+
+    clean: TrialKey
+    perturbed: TrialKey
     sensor: str
 
 
-def evaluate_trial(task: BenchTask) -> list[TrialScore]:
-    """Simulate, record and score one trial (PSM first, then the baselines)."""
-    return evaluate_recording(simulate_and_record(task.key, task.sensor))
+@dataclass(frozen=True)
+class BenchResult:
+    """Scores of one :class:`BenchTask`.
+
+    Attributes:
+        scores: every detector on the clean run, then on the perturbed run.
+        twin_events: every detector's flags on the clean run scored at the perturbed run's
+            stumble windows: how often a stumble would count as "detected" with no stumble there
+            (the chance level of the event detection rate).
+    """
+
+    scores: list[TrialScore]
+    twin_events: list[TrialScore]
+
+
+def evaluate_pair(task: BenchTask) -> BenchResult:
+    """Simulate, record and score both runs of a trial (PSM first, then the baselines)."""
+    clean = simulate_and_record(task.clean, task.sensor)
+    perturbed = simulate_and_record(task.perturbed, task.sensor)
+    clean_flags, clean_scored = detector_flags(clean)
+    pert_flags, pert_scored = detector_flags(perturbed)
+    scores = [score_trial(clean.frame, clean.metadata, f, clean_scored, detector=name)
+              for name, f in clean_flags.items()]
+    scores += [score_trial(perturbed.frame, perturbed.metadata, f, pert_scored, detector=name)
+               for name, f in pert_flags.items()]
+    at_stumbles = {**clean.metadata, "perturbations": perturbed.metadata["perturbations"]}
+    twin = [score_trial(clean.frame, at_stumbles, f, clean_scored, detector=name)
+            for name, f in clean_flags.items()]
+    return BenchResult(scores=scores, twin_events=twin)
 
 
 def run_benchmark(config: BenchmarkConfig, executor: ExecutorConfig,
-                  progress: bool = True) -> list[TrialScore]:
-    """Every detector's score on every trial of ``config``, in trial order."""
-    tasks = [BenchTask(k, config.sensor) for k in config.keys()]
-    per_trial = run_tasks(evaluate_trial, tasks, executor=executor,
-                          progress="benchmark" if progress else None)
-    return [s for scores in per_trial for s in scores]
+                  progress: bool = True) -> BenchResult:
+    """Every detector's score on every trial of ``config`` (trial order), and the twin events."""
+    keys = config.keys()
+    tasks = [BenchTask(c, p, config.sensor) for c, p in zip(keys[::2], keys[1::2], strict=True)]
+    results = run_tasks(evaluate_pair, tasks, executor=executor,
+                        progress="benchmark" if progress else None)
+    return BenchResult(scores=[s for r in results for s in r.scores],
+                       twin_events=[s for r in results for s in r.twin_events])
 
 
 # ----- aggregation (pure functions of the tidy rows) -----
@@ -180,21 +215,29 @@ def pooled_metrics(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def event_table(scores: list[TrialScore]) -> pd.DataFrame:
-    """Per detector x stumble kind: events, detected share, median latency from onset (s)."""
+def event_table(scores: list[TrialScore], twin_events: list[TrialScore] | None = None
+                ) -> pd.DataFrame:
+    """Per detector x stumble kind: events, detected share, median latency from onset (s), and
+    the share "detected" at the same windows of the unperturbed twin (chance level)."""
     rows = [{"detector": s.detector, "kind": e.kind, "detected": e.detected,
              "latency_s": e.latency_s} for s in scores for e in s.events]
+    twin = pd.DataFrame([{"detector": s.detector, "kind": e.kind, "detected": e.detected}
+                         for s in twin_events or [] for e in s.events],
+                        columns=["detector", "kind", "detected"])
+    columns = ["detector", "kind", "events", "detected", "rate", "median_latency_s",
+               "twin_rate"]
     if not rows:
-        return pd.DataFrame(columns=["detector", "kind", "events", "detected", "rate",
-                                     "median_latency_s"])
+        return pd.DataFrame(columns=columns)
     ev = pd.DataFrame(rows)
     out = []
     for (det, kind), g in ev.groupby(["detector", "kind"], sort=False):
         lat = g["latency_s"].dropna()
+        t = twin[(twin.detector == det) & (twin.kind == kind)]["detected"]
         out.append({"detector": det, "kind": kind, "events": len(g),
                     "detected": int(g["detected"].sum()), "rate": float(g["detected"].mean()),
-                    "median_latency_s": float(lat.median()) if len(lat) else math.nan})
-    return pd.DataFrame(out)
+                    "median_latency_s": float(lat.median()) if len(lat) else math.nan,
+                    "twin_rate": float(t.mean()) if len(t) else math.nan})
+    return pd.DataFrame(out, columns=columns)
 
 
 # ----- rendering -----
@@ -253,15 +296,16 @@ def metrics_markdown(met: pd.DataFrame) -> str:
 
 def events_markdown(ev: pd.DataFrame) -> str:
     head = ["detector", "stumble kind", "events", "detected", "detection rate",
-            "median latency (s)"]
+            "median latency (s)", "same window in the twin"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in ev.itertuples():
         lines.append(f"| {r.detector} | {r.kind} | {r.events} | {r.detected} | "
-                     f"{_num(r.rate, '{:.2f}')} | {_num(r.median_latency_s, '{:.2f}')} |")
+                     f"{_num(r.rate, '{:.2f}')} | {_num(r.median_latency_s, '{:.2f}')} | "
+                     f"{_num(r.twin_rate, '{:.2f}')} |")
     return "\n".join(lines)
 
 
-def render_table(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore],
+def render_table(config: BenchmarkConfig, df: pd.DataFrame, result: BenchResult,
                  map_provenance: str) -> str:
     """The whole ``table.md``."""
     speeds = tuple(s for s in SPEEDS if s in config.speeds)
@@ -272,7 +316,7 @@ def render_table(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialSc
         detector=PSM_DETECTOR), "participant")
     part_base = success_table(df[df["detector"] == "always_safe"], "participant")
     met = pooled_metrics(df)
-    ev = event_table(scores)
+    ev = event_table(result.scores, result.twin_events)
     psm_se = all_tab[all_tab.detector == PSM_DETECTOR]["se"]
     return "\n".join([
         "# Benchmark: success % of the PSM beside baselines (Table II analogue)",
@@ -318,6 +362,11 @@ def render_table(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialSc
         "",
         events_markdown(ev),
         "",
+        "\"Same window in the twin\": the share of these windows in which the detector also "
+        "flags on the unperturbed run of the same trial (identical before the stumble): the "
+        "rate a detector reaches by flagging often, without seeing the stumble. A detection "
+        "rate means something only above it.",
+        "",
     ])
 
 
@@ -327,7 +376,7 @@ def _floor(values: pd.Series) -> float:
     return max(0.0, 10.0 * math.floor((lo - 2.0) / 10.0))
 
 
-def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
+def _figures(config: BenchmarkConfig, df: pd.DataFrame, result: BenchResult
              ) -> dict[str, bytes]:
     import matplotlib
 
@@ -385,14 +434,16 @@ def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
     figs["participants.png"] = png(fig)
 
     # (d) event detection per kind
-    ev = event_table(scores)
-    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    ev = event_table(result.scores, result.twin_events)
+    fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
     kinds = list(dict.fromkeys(ev["kind"])) if len(ev) else []
     xk = np.arange(len(kinds))
     for k, det in enumerate(detectors):
         r = ev[ev.detector == det].set_index("kind") if len(ev) else ev
-        ax.bar(xk + (k - (len(detectors) - 1) / 2) * width,
-               [r["rate"].get(kind, np.nan) for kind in kinds], width, label=det)
+        xs = xk + (k - (len(detectors) - 1) / 2) * width
+        ax.bar(xs, [r["rate"].get(kind, np.nan) for kind in kinds], width, label=det)
+        ax.plot(xs, [r["twin_rate"].get(kind, np.nan) for kind in kinds], "_", ms=10, mew=2,
+                color="k", label="same window, twin" if k == 0 else None)
     ax.set_xticks(xk, kinds)
     ax.set_ylim(0, 1)
     ax.set_ylabel("event detection rate")
@@ -402,15 +453,15 @@ def _figures(config: BenchmarkConfig, df: pd.DataFrame, scores: list[TrialScore]
     return figs
 
 
-def write_outputs(out: Path, config: BenchmarkConfig, scores: list[TrialScore]) -> pd.DataFrame:
+def write_outputs(out: Path, config: BenchmarkConfig, result: BenchResult) -> pd.DataFrame:
     """Write results.csv, table.md and the figures into ``out`` (each file atomically)."""
-    df = results_frame(scores)
+    df = results_frame(result.scores)
     pmap = load_default_map()
     provenance = pmap.metadata.get("provenance", "(no provenance recorded)")
     atomic_write_bytes(out / "results.csv", df.to_csv(index=False).encode("utf-8"))
     atomic_write_bytes(out / "table.md",
-                       render_table(config, df, scores, provenance).encode("utf-8"))
-    for name, data in _figures(config, df, scores).items():
+                       render_table(config, df, result, provenance).encode("utf-8"))
+    for name, data in _figures(config, df, result).items():
         atomic_write_bytes(out / name, data)
     return df
 
@@ -456,11 +507,11 @@ def main(argv: list[str] | None = None) -> int:
         config = BenchmarkConfig(participants=_csv(args.participants), speeds=_csv(args.speeds),
                                  trials=trials, seed=args.seed, sensor=args.sensor)
         executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
-        scores = run_benchmark(config, executor, progress=not args.no_progress)
+        result = run_benchmark(config, executor, progress=not args.no_progress)
     except (ValueError, SchedulerUnreachable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    write_outputs(args.out, config, scores)
+    write_outputs(args.out, config, result)
     table = (args.out / "table.md").read_text()
     section = table.split("## (a, c)")[1].split("### Perturbed")[0]
     print("## (a, c)" + section.rstrip())

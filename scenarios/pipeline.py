@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from psm.config import PSMParams
 from psm.model import PSM
 from psm.probability_map import ProbabilityMap
@@ -68,16 +70,24 @@ class EvaluationConfig:
             raise ValueError(f"baselines: unknown {unknown}; allowed: {', '.join(BASELINES)}")
 
 
-def evaluate_recording(rec: Recording, pmap: ProbabilityMap | None = None,
-                       config: EvaluationConfig | None = None) -> list[TrialScore]:
-    """The PSM's score (first) and each baseline's on ``rec``; ``pmap`` None: the default map."""
+def detector_flags(rec: Recording, pmap: ProbabilityMap | None = None,
+                   config: EvaluationConfig | None = None
+                   ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
+    """Per detector (the PSM first, then each baseline) its per-constraint flags on ``rec``, and
+    the scored mask (the PSM's error window filled) shared by all of them."""
     cfg = config or EvaluationConfig()
     params = psm_params_for(rec.metadata["participant"], cfg.base_params)
     out = PSM(rate_hz=PSM_RATE_HZ, params=params, pmap=pmap).run(rec.frame)
     flags, scored = psm_flags(out)
-    scores = [score_trial(rec.frame, rec.metadata, flags, scored, detector=PSM_DETECTOR)]
+    detectors = {PSM_DETECTOR: flags}
     for name in cfg.baselines:
-        flagged = BASELINES[name](rec.frame, cfg.baseline)
-        scores.append(score_trial(rec.frame, rec.metadata, same_flags(flagged), scored,
-                                  detector=name))
-    return scores
+        detectors[name] = same_flags(BASELINES[name](rec.frame, cfg.baseline))
+    return detectors, scored
+
+
+def evaluate_recording(rec: Recording, pmap: ProbabilityMap | None = None,
+                       config: EvaluationConfig | None = None) -> list[TrialScore]:
+    """The PSM's score (first) and each baseline's on ``rec``; ``pmap`` None: the default map."""
+    detectors, scored = detector_flags(rec, pmap, config)
+    return [score_trial(rec.frame, rec.metadata, flags, scored, detector=name)
+            for name, flags in detectors.items()]

@@ -45,6 +45,7 @@ def test_table_shows_the_trivial_baseline_beside_the_psm_and_the_paper(tiny):
     assert f"{PAPER_TABLE_II['orientation']['fast']:.1f}" in lines[1]
     assert "No parameter was calibrated" in table and "calibrat" in table
     assert "Event detection per stumble kind" in table
+    assert "same window in the twin" in table
 
 
 def test_always_safe_success_is_the_safe_share(tiny):
@@ -85,3 +86,20 @@ def test_bad_input(tmp_path, capsys, args, message):
 def test_config_keys_run_each_trial_clean_and_perturbed():
     keys = BenchmarkConfig(participants=("p1", "p2"), speeds=("fast",), trials=2).keys()
     assert len(keys) == 8 and sum(k.perturb for k in keys) == 4
+
+
+def test_twin_windows_give_the_chance_level_of_event_detection():
+    from scenarios.benchmark import BenchTask, evaluate_pair
+    from sim.trial import TrialKey
+
+    clean = TrialKey(participant="p1", speed="fast", seed=0, trial=0)
+    pert = TrialKey(participant="p1", speed="fast", seed=0, trial=0, perturb=True)
+    result = evaluate_pair(BenchTask(clean, pert, "bno055"))
+    n = len(result.twin_events)
+    assert [s.key["perturb"] for s in result.scores] == [False] * n + [True] * n
+    for twin, scored in zip(result.twin_events, result.scores[n:], strict=True):
+        assert twin.detector == scored.detector
+        assert [(e.kind, e.onset_s) for e in twin.events] == \
+            [(e.kind, e.onset_s) for e in scored.events]
+        assert twin.key["perturb"] is False
+    assert not any(e.detected for e in result.twin_events[1].events)  # always_safe
