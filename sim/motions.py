@@ -680,9 +680,9 @@ def leg_ik(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Hip flexion, hip abduction, knee flexion, ankle dorsiflexion (rad) that put the ankle at
     ``ankle_w`` (N, 3, world) from the hip at ``hip_w`` (N, 3) with the pelvis at ``pelvis_rot``
-    (N, 3, 3, world from pelvis; its forward tilt ``pelvis_pitch``, rad), and tilt the foot's toe up by ``toe_up`` (rad) in the pelvis's
-    sagittal plane. ``side_sign`` is +1 left, -1 right. Out-of-reach targets are approached along
-    the line to them (the leg straightens towards them).
+    (N, 3, 3, world from pelvis; its forward tilt ``pelvis_pitch``, rad), and tilt the foot's toe
+    up by ``toe_up`` (rad) in the pelvis's sagittal plane. ``side_sign`` is +1 left, -1 right.
+    Out-of-reach targets are approached along the line to them (the leg straightens towards them).
     """
     p = np.einsum("nji,nj->ni", pelvis_rot, ankle_w - hip_w)  # pelvis frame
     d = np.linalg.norm(p, axis=1)

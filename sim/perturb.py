@@ -1,25 +1,99 @@
-"""Stumbles injected through one hook at control-step boundaries (DESIGN.md section 1).
+"""Stumbles injected through one hook at control-step boundaries (DESIGN.md sections 1-2).
 
-INTERIM: only ``push`` is implemented; trip, slip, failed_stand and sway follow (issue 2).
+``draw_perturbations(plan, config, rng)`` draws each perturbed trial's stumble (kind, onset,
+duration, magnitude and the shape parameters of its kind) from the trial's ``"perturb"`` stream;
+``PerturbationHook`` turns it into the :class:`sim.world.Disturbance` of each control interval,
+the one way it acts on the body. Everything a stumble does is a function of the time since its
+onset, computed once per trial (vectorised); the hook only looks values up.
 
-``draw_perturbations(plan, config, rng)`` draws each perturbed trial's stumbles (kind, onset,
-duration, magnitude) from the trial's ``"perturb"`` stream; ``PerturbationHook`` turns them into
-the :class:`sim.world.Disturbance` of each control interval, the one way they act on the body.
+How the kinds act. The pelvis is kinematic (a mocap body with a soft weld) and the trunk, head,
+arms and legs track their references through compliant position actuators, so a stumble moves the
+pelvis target (shift and rotation, world frame), offsets the trunk references (lumbar flexion and
+lateral bend) and, for the push, applies a real external force on the thorax; MuJoCo's dynamics
+make the trunk, a 20 kg inertial body, lag, overshoot and hit what it hits. Whenever the pelvis
+moves, the leg references are solved again (``sim.motions.leg_references``) for the scripted feet,
+so the feet stay on the ground (or, in a slip, slide where the slip takes them).
+
+``trip`` (while walking, cruise phase): the swing foot is caught. The pelvis's forward progress
+    stalls (it lags the plan by half the distance walked in the recovery loading time, then
+    catches up) and the trunk pitches forward by ``magnitude`` degrees of excess flexion (70 %
+    lumbar, 30 % pelvis) with the accelerating profile of an inverted pendulum falling
+    (time constant sqrt(0.9 m / g) = 0.3 s) until the recovery step loads, 160-270 ms after the
+    trip plus 0.12 s of trunk follow-through (DESIGN.md section 2, Pijnappels et al. 2005), then
+    returns to the script.
+``slip`` (while walking): the stance foot (the lower of the two at the onset) slides forward
+    10-25 cm (slips longer than about 10 cm tend to end in falls, Lockhart et al. 2003), the pelvis
+    drops 3-6 cm and falls behind, and the trunk extends by ``magnitude`` degrees (60 % lumbar,
+    40 % pelvis) at a peak rate of 120-160 deg/s (slip-induced trunk extension near 140 deg/s,
+    Liu and Lockhart), held briefly, then recovered.
+``push`` (while standing): a lateral force of ``magnitude`` N on the thorax (at its centre of
+    mass) for 0.15-0.3 s. Because the pelvis is kinematic, the whole-body response is computed by
+    a reduced model, an inverted pendulum about the ankles (body mass, centre of mass at 56 % of
+    height, push at the thorax's height) that the person, after a 0.15 s reaction delay, brings
+    back with a PD balance torque (stiffness twice the gravitational one, damping ratio 0.9); the
+    pelvis target rolls about the ankles by that lean. The trunk's own reaction to the force is
+    MuJoCo's.
+``failed_stand`` (during the stand-up, after seat-off): the person loses balance backwards and
+    falls back onto the mattress: the pelvis target goes back to the seat the stand-up started
+    from (3 cm further back) and the trunk falls backwards by ``magnitude`` degrees (60 % pelvis,
+    40 % lumbar), over 0.6-0.9 s with the accelerating inverted-pendulum profile (a fall takes about
+    0.75 s from onset to impact, DESIGN.md section 2); the thorax lands on the mattress and takes
+    contacts there. The person lies back for 0.2-0.6 s, then sits up and stands again, rejoining the
+    script by the end of the ``stand`` segment (at least 0.9 s for that).
+``sway`` (dizzy; while standing or walking): a low-frequency (0.3-1 Hz) roll and pitch
+    oscillation of the trunk (the pitch a fraction 0.3-1 of the roll, a quarter period behind, so
+    that the trunk circles) whose amplitude grows to ``magnitude`` degrees over 70 % of the episode
+    and dies out over the rest; 40 % of it is a whole-body sway about the ankles, 60 % lumbar.
+
+Interpretation: a stumble never ends the scripted motion. The person recovers and continues, every
+disturbance returns smoothly to zero by ``onset_s + duration_s``, and the trial keeps its length,
+so a perturbed trial and its unperturbed twin share one time base (``sim.labels``).
+``duration_s`` is the whole episode (disturbance, recovery and return to the script): the
+``event`` column's window.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from sim.motions import MotionPlan
-from sim.world import Disturbance, World
+from sim import names as N
+from sim.motions import MotionPlan, leg_references, minjerk
+from sim.world import CONTROL_DT_S, Disturbance, World
 
-KINDS: tuple[str, ...] = ("push",)
+KINDS: tuple[str, ...] = ("trip", "slip", "push", "failed_stand", "sway")
 NO_EVENT: int = -1
 """``SimulatedTrial.event_index`` outside every stumble."""
+
+KIND_SEGMENTS: dict[str, tuple[str, ...]] = {
+    "trip": ("walk",),
+    "slip": ("walk",),
+    "push": ("stand",),
+    "failed_stand": ("stand_up",),
+    "sway": ("stand", "walk"),
+}
+"""The segments in which each kind's onset is drawn."""
+
+KIND_UNITS: dict[str, str] = {
+    "trip": "deg",  # excess trunk flexion
+    "slip": "deg",  # trunk extension
+    "push": "N",  # lateral force on the thorax
+    "failed_stand": "deg",  # backward trunk fall
+    "sway": "deg",  # peak sway amplitude (roll)
+}
+
+PENDULUM_TIME_CONSTANT_S: float = float(np.sqrt(0.9 / 9.81))
+"""sqrt(l / g) of a falling body of about 0.9 m pendulum length, s: the shape of a fall's rise."""
+
+_G = 9.81
+_LUMBAR_FLEX = N.ACTUATED_JOINTS.index(N.LUMBAR_FLEXION)
+_LUMBAR_LAT = N.ACTUATED_JOINTS.index(N.LUMBAR_LATERAL)
+_LEG_COLUMNS = tuple(i for i, j in enumerate(N.ACTUATED_JOINTS)
+                     if any(j.endswith(leg) for leg in N.LEG_JOINTS))
 
 
 @dataclass(frozen=True)
@@ -29,10 +103,14 @@ class Perturbation:
     Attributes:
         kind: one of ``KINDS``.
         onset_s: start, s from the trial's start.
-        duration_s: how long the disturbance acts, s.
-        magnitude: its size, in ``unit``.
-        unit: unit of ``magnitude`` (e.g. ``"N"``).
-        direction: (3,) unit vector (world frame) of the disturbance where it has one.
+        duration_s: the whole episode (disturbance, recovery, return to the script), s.
+        magnitude: its size, in ``unit`` (see ``KIND_UNITS``).
+        unit: unit of ``magnitude``.
+        direction: (3,) unit vector (world frame): the push's force, the trip's and slip's walking
+            direction, the failed stand's fall (backwards), the sway's facing direction.
+        segment: the scripted segment at the onset.
+        params: the kind's shape parameters, ``(name, value)`` pairs; names end in their unit
+            (``_s``, ``_m``, ``_hz``, ``_deg``, ``_deg_s``); ``stance_side`` is 0 left, 1 right.
     """
 
     kind: str
@@ -41,66 +119,429 @@ class Perturbation:
     magnitude: float
     unit: str
     direction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    segment: str = ""
+    params: tuple[tuple[str, float], ...] = ()
+
+    def param(self, name: str) -> float:
+        return dict(self.params)[name]
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {
+            "kind": self.kind, "onset_s": self.onset_s, "duration_s": self.duration_s,
+            "magnitude": self.magnitude, "unit": self.unit, "direction": list(self.direction),
+            "segment": self.segment, "params": dict(self.params),
+        }
+
+
+Range = tuple[float, float]
 
 
 @dataclass(frozen=True)
 class PerturbationConfig:
-    """How stumbles are drawn.
+    """How stumbles are drawn: one per perturbed trial, each parameter uniform in its range.
 
     Attributes:
         kinds: the kinds to draw from (uniformly).
-        push_force_n: (low, high) lateral push on the thorax while standing, N.
-        push_duration_s: (low, high) push duration, s.
+        recovery_s: return from the stumble to the script (trip, slip), s.
+        trip_flexion_deg: excess trunk flexion of a trip, deg.
+        trip_loading_s: recovery-step loading time after the trip, s (160-270 ms, DESIGN.md).
+        slip_extension_deg: trunk extension of a slip, deg.
+        slip_rate_deg_s: its peak rate, deg/s (about 140 deg/s, Liu and Lockhart).
+        slip_distance_m: forward slide of the stance foot, m.
+        slip_drop_m: drop of the pelvis, m.
+        push_force_n: lateral push on the thorax while standing, N.
+        push_duration_s: push duration, s.
+        push_reaction_s: delay before the balance response starts, s.
+        failed_stand_fall_deg: backward trunk fall of a failed stand-up, deg.
+        failed_stand_fall_s: the fall's duration, onset to impact, s (about 0.75 s).
+        failed_stand_lie_s: time lying back before sitting up again, s.
+        sway_amplitude_deg: peak trunk roll amplitude of a dizzy sway, deg.
+        sway_frequency_hz: its frequency, Hz (0.3-1 Hz).
+        sway_pitch_ratio: pitch amplitude / roll amplitude.
+        sway_duration_s: the sway episode, s (shortened to end with the walk).
     """
 
     kinds: tuple[str, ...] = KINDS
-    push_force_n: tuple[float, float] = (120.0, 220.0)
-    push_duration_s: tuple[float, float] = (0.15, 0.3)
+    recovery_s: Range = (0.8, 1.2)
+    trip_flexion_deg: Range = (22.0, 35.0)
+    trip_loading_s: Range = (0.16, 0.27)
+    slip_extension_deg: Range = (18.0, 30.0)
+    slip_rate_deg_s: Range = (120.0, 160.0)
+    slip_distance_m: Range = (0.10, 0.25)
+    slip_drop_m: Range = (0.03, 0.06)
+    push_force_n: Range = (220.0, 380.0)
+    push_duration_s: Range = (0.15, 0.3)
+    push_reaction_s: Range = (0.15, 0.15)
+    failed_stand_fall_deg: Range = (35.0, 55.0)
+    failed_stand_fall_s: Range = (0.6, 0.9)
+    failed_stand_lie_s: Range = (0.2, 0.6)
+    sway_amplitude_deg: Range = (18.0, 28.0)
+    sway_frequency_hz: Range = (0.3, 1.0)
+    sway_pitch_ratio: Range = (0.3, 1.0)
+    sway_duration_s: Range = (2.5, 4.0)
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.kinds) - set(KINDS))
         if unknown or not self.kinds:
             raise ValueError(f"PerturbationConfig.kinds must be a non-empty subset of "
                              f"{', '.join(KINDS)}; got {self.kinds!r}")
+        for name, value in vars(self).items():
+            if name == "kinds":
+                continue
+            lo, hi = value
+            if not (0 <= lo <= hi):
+                raise ValueError(f"PerturbationConfig.{name} must be (low, high) with "
+                                 f"0 <= low <= high; got {value!r}")
+
+
+# ------------------------------------------------------------------------------------------
+# Time profiles (pure functions of time since onset, s).
+
+
+def fall_profile(u: np.ndarray, duration_s: float,
+                 time_constant_s: float = PENDULUM_TIME_CONSTANT_S) -> np.ndarray:
+    """0 -> 1 on u in [0, 1]: the angle of an inverted pendulum falling from rest,
+    (cosh(u T / tc) - 1) / (cosh(T / tc) - 1); it accelerates until the end (the impact)."""
+    u = np.clip(u, 0.0, 1.0)
+    k = duration_s / time_constant_s
+    return (np.cosh(u * k) - 1.0) / (np.cosh(k) - 1.0)
+
+
+def episode(tau: np.ndarray, rise_s: float, hold_s: float, return_s: float,
+            rise: Callable[[np.ndarray], np.ndarray] = minjerk) -> np.ndarray:
+    """Weight 0 -> 1 -> 0 over time ``tau`` since the onset (s): ``rise`` (a 0 -> 1 profile of
+    u in [0, 1]) over ``rise_s``, 1 for ``hold_s``, back to 0 (minimum jerk) over ``return_s``;
+    0 before the onset and after the end."""
+    up = rise(np.clip(tau / rise_s, 0.0, 1.0))
+    down = 1.0 - minjerk((tau - rise_s - hold_s) / return_s)
+    return np.where(tau < 0.0, 0.0, np.where(tau < rise_s + hold_s, up, down))
+
+
+def push_lean(tau: np.ndarray, *, force_n: float, push_s: float, reaction_s: float,
+              mass_kg: float, com_height_m: float, push_height_m: float, end_s: float
+              ) -> np.ndarray:
+    """Whole-body lean (rad, towards the push) of an inverted pendulum about the ankles pushed
+    at ``push_height_m`` by ``force_n`` for ``push_s``:
+    ``M h^2 phi'' = M g h phi + F h_p - u``, with the balance torque ``u = Kp phi + Kd phi'``
+    from ``reaction_s`` on (``Kp = 2 M g h``, damping ratio 0.9). Integrated at 1 ms (semi-implicit
+    Euler) and tapered to 0 over the last 0.3 s before ``end_s``."""
+    dt = 1e-3
+    n = int(np.ceil(end_s / dt)) + 2
+    inertia = mass_kg * com_height_m**2
+    grav = mass_kg * _G * com_height_m
+    kp = 2.0 * grav
+    kd = 2.0 * 0.9 * np.sqrt((kp - grav) * inertia)
+    phi, rate = np.zeros(n), 0.0
+    for i in range(1, n):
+        t = (i - 1) * dt
+        torque = grav * phi[i - 1] + (force_n * push_height_m if t < push_s else 0.0)
+        if t >= reaction_s:
+            torque -= kp * phi[i - 1] + kd * rate
+        rate += dt * torque / inertia
+        phi[i] = phi[i - 1] + dt * rate
+    grid = np.arange(n) * dt
+    taper = 1.0 - minjerk((tau - (end_s - 0.3)) / 0.3)
+    return np.where(tau < 0.0, 0.0, np.interp(tau, grid, phi) * taper)
+
+
+# ------------------------------------------------------------------------------------------
+# Drawing.
+
+
+def _heading(plan: MotionPlan, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal forward and left unit vectors (world) of the pelvis at time ``t``."""
+    i = _index(plan, t)
+    mat = Rotation.from_quat(plan.pelvis_quat[i], scalar_first=True).as_matrix()
+    fwd = np.array([mat[0, 0], mat[1, 0], 0.0])
+    fwd /= np.linalg.norm(fwd)
+    return fwd, np.array([-fwd[1], fwd[0], 0.0])
+
+
+def _index(plan: MotionPlan, t: float | np.ndarray) -> np.ndarray | int:
+    dt = plan.t[1] - plan.t[0]
+    i = np.clip(np.round(np.asarray(t) / dt).astype(np.int64), 0, plan.t.shape[0] - 1)
+    return int(i) if i.ndim == 0 else i
+
+
+def _uniform(rng: np.random.Generator, bounds: Range) -> float:
+    return float(rng.uniform(*bounds))
+
+
+def _vec(v: np.ndarray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def draw_perturbations(plan: MotionPlan, config: PerturbationConfig, rng: np.random.Generator
                        ) -> tuple[Perturbation, ...]:
-    """One stumble per perturbed trial: kind, onset, duration and magnitude from ``rng``."""
+    """One stumble per perturbed trial: kind, onset (inside a segment where the kind makes
+    sense, ``KIND_SEGMENTS``), magnitude and shape from ``rng``."""
     kind = config.kinds[int(rng.integers(len(config.kinds)))]
-    span = plan.span("stand")
-    onset = float(rng.uniform(span.start_s + 0.2 * span.duration_s,
-                              span.start_s + 0.6 * span.duration_s))
-    force = float(rng.uniform(*config.push_force_n))
-    duration = float(rng.uniform(*config.push_duration_s))
-    heading = float(rng.choice([-1.0, 1.0]))
-    q = plan.pelvis_quat[int(round(onset / (plan.t[1] - plan.t[0])))]
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, q)
-    lateral = heading * mat.reshape(3, 3)[:, 1]
-    direction = tuple(float(v) for v in lateral / np.linalg.norm(lateral))
-    return (Perturbation(kind, onset, duration, force, "N", direction),)
+    return (_DRAW[kind](plan, config, rng),)
+
+
+def _draw_trip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+               ) -> Perturbation:
+    walk = plan.span("walk")
+    onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
+    flexion = _uniform(rng, cfg.trip_flexion_deg)
+    loading = _uniform(rng, cfg.trip_loading_s)
+    recovery = _uniform(rng, cfg.recovery_s)
+    i = _index(plan, onset)
+    speed = float(np.linalg.norm(np.gradient(plan.pelvis_pos[:, :2], plan.t, axis=0)[i]))
+    rise, hold = loading + 0.12, 0.1
+    fwd, _ = _heading(plan, onset)
+    params = (("loading_s", loading), ("rise_s", rise), ("hold_s", hold),
+              ("recovery_s", recovery), ("pelvis_lag_m", 0.5 * speed * loading))
+    return Perturbation("trip", onset, rise + hold + recovery, flexion, "deg", _vec(fwd),
+                        "walk", params)
+
+
+def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+               ) -> Perturbation:
+    walk = plan.span("walk")
+    onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
+    extension = _uniform(rng, cfg.slip_extension_deg)
+    rate = _uniform(rng, cfg.slip_rate_deg_s)
+    distance = _uniform(rng, cfg.slip_distance_m)
+    drop = _uniform(rng, cfg.slip_drop_m)
+    recovery = _uniform(rng, cfg.recovery_s)
+    rise = 1.875 * extension / rate  # minimum-jerk peak rate = 1.875 x mean rate
+    hold = 0.15
+    i = _index(plan, onset)
+    stance = int(np.argmin(plan.ankle_w[i, :, 2]))
+    fwd, _ = _heading(plan, onset)
+    params = (("rate_deg_s", rate), ("distance_m", distance), ("drop_m", drop),
+              ("rise_s", rise), ("hold_s", hold), ("recovery_s", recovery),
+              ("stance_side", float(stance)))
+    return Perturbation("slip", onset, rise + hold + recovery, extension, "deg", _vec(fwd),
+                        "walk", params)
+
+
+def _draw_push(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+               ) -> Perturbation:
+    stand = plan.span("stand")
+    onset = stand.start_s + _uniform(rng, (0.1, 0.5)) * stand.duration_s
+    force = _uniform(rng, cfg.push_force_n)
+    push = _uniform(rng, cfg.push_duration_s)
+    reaction = _uniform(rng, cfg.push_reaction_s)
+    side = float(rng.choice([-1.0, 1.0]))
+    _, left = _heading(plan, onset)
+    duration = push + 1.6
+    params = (("push_s", push), ("reaction_s", reaction))
+    return Perturbation("push", onset, duration, force, "N", _vec(side * left), "stand", params)
+
+
+def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+                       ) -> Perturbation:
+    sts = plan.span("stand_up")
+    onset = sts.start_s + _uniform(rng, (0.42, 0.6)) * sts.duration_s
+    angle = _uniform(rng, cfg.failed_stand_fall_deg)
+    fall = _uniform(rng, cfg.failed_stand_fall_s)
+    lie = _uniform(rng, cfg.failed_stand_lie_s)
+    # Stand up again by the end of the quiet standing that precedes the walk.
+    back = max(0.9, plan.span("stand").end_s - (onset + fall + lie))
+    fwd, _ = _heading(plan, sts.start_s)
+    params = (("fall_s", fall), ("lie_s", lie), ("recovery_s", back),
+              ("seat_t_s", sts.start_s))
+    return Perturbation("failed_stand", onset, fall + lie + back, angle, "deg", _vec(-fwd),
+                        "stand_up", params)
+
+
+def _draw_sway(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+               ) -> Perturbation:
+    stand, walk = plan.span("stand"), plan.span("walk")
+    onset = _uniform(rng, (stand.start_s + 0.1 * stand.duration_s,
+                           walk.start_s + 0.3 * walk.duration_s))
+    amplitude = _uniform(rng, cfg.sway_amplitude_deg)
+    freq = _uniform(rng, cfg.sway_frequency_hz)
+    ratio = _uniform(rng, cfg.sway_pitch_ratio)
+    duration = min(_uniform(rng, cfg.sway_duration_s), walk.end_s - onset)
+    fwd, _ = _heading(plan, onset)
+    segment = "stand" if onset < stand.end_s else "walk"
+    params = (("frequency_hz", freq), ("pitch_ratio", ratio))
+    return Perturbation("sway", onset, duration, amplitude, "deg", _vec(fwd), segment, params)
+
+
+_DRAW = {"trip": _draw_trip, "slip": _draw_slip, "push": _draw_push,
+         "failed_stand": _draw_failed_stand, "sway": _draw_sway}
+
+
+# ------------------------------------------------------------------------------------------
+# Acting.
+
+
+@dataclass
+class _Effect:
+    """What stumbles do at times ``t`` (n,): pelvis-target shift (m) and rotation vector (rad),
+    world frame; trunk reference offsets (rad); ankle-target shifts (m, world); thorax force (N)."""
+
+    n: int
+    shift_w: np.ndarray = field(init=False)
+    rotvec_w: np.ndarray = field(init=False)
+    lumbar_flexion: np.ndarray = field(init=False)
+    lumbar_lateral: np.ndarray = field(init=False)
+    ankle_shift_w: np.ndarray = field(init=False)
+    force_w: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.shift_w = np.zeros((self.n, 3))
+        self.rotvec_w = np.zeros((self.n, 3))
+        self.lumbar_flexion = np.zeros(self.n)
+        self.lumbar_lateral = np.zeros(self.n)
+        self.ankle_shift_w = np.zeros((self.n, 2, 3))
+        self.force_w = np.zeros((self.n, 3))
+
+    def rotate_about(self, rotvec_w: np.ndarray, pivot_w: np.ndarray, pelvis_w: np.ndarray) -> None:
+        """Rotate the pelvis target by ``rotvec_w`` (n, 3) about ``pivot_w`` (n, 3)."""
+        mats = Rotation.from_rotvec(rotvec_w).as_matrix()
+        arm = pelvis_w - pivot_w
+        self.shift_w += np.einsum("nij,nj->ni", mats, arm) - arm
+        self.rotvec_w += rotvec_w
+
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _act(p: Perturbation, t: np.ndarray, plan: MotionPlan, body_mass_kg: float,
+         effect: _Effect) -> None:
+    tau = t - p.onset_s
+    idx = _index(plan, t)
+    fwd = np.asarray(p.direction)
+    if p.kind == "trip":
+        w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"),
+                    lambda u: fall_profile(u, p.param("rise_s")))
+        lag = episode(tau, p.param("loading_s"), 0.0, p.param("recovery_s"))
+        flex = np.radians(p.magnitude) * w
+        left = np.cross(_Z, fwd)
+        effect.lumbar_flexion += 0.7 * flex
+        effect.rotvec_w += np.outer(0.3 * flex, left)
+        effect.shift_w -= np.outer(p.param("pelvis_lag_m") * lag, fwd)
+    elif p.kind == "slip":
+        w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"))
+        ext = np.radians(p.magnitude) * w
+        left = np.cross(_Z, fwd)
+        effect.lumbar_flexion -= 0.6 * ext
+        effect.rotvec_w -= np.outer(0.4 * ext, left)
+        d = p.param("distance_m") * w
+        effect.shift_w += np.outer(-0.3 * d, fwd) - np.outer(p.param("drop_m") * w, _Z)
+        effect.ankle_shift_w[:, int(p.param("stance_side"))] += np.outer(d, fwd)
+    elif p.kind == "push":
+        height = plan.geometry.scale * 1.75
+        lean = push_lean(tau, force_n=p.magnitude, push_s=p.param("push_s"),
+                         reaction_s=p.param("reaction_s"), mass_kg=body_mass_kg,
+                         com_height_m=0.56 * height, push_height_m=0.72 * height,
+                         end_s=p.duration_s)
+        direction = np.asarray(p.direction)
+        pivot = plan.ankle_w[idx].mean(axis=1)
+        effect.rotate_about(np.outer(lean, np.cross(_Z, direction)), pivot, plan.pelvis_pos[idx])
+        pushing = (tau >= 0.0) & (tau < p.param("push_s"))
+        effect.force_w += np.outer(np.where(pushing, p.magnitude, 0.0), direction)
+    elif p.kind == "failed_stand":
+        fall, lie = p.param("fall_s"), p.param("lie_s")
+        w = episode(tau, fall, lie, p.param("recovery_s"), lambda u: fall_profile(u, fall))
+        angle = np.radians(p.magnitude)
+        back = np.asarray(p.direction)  # backwards, horizontal
+        seat = _index(plan, p.param("seat_t_s"))
+        target_pos = plan.pelvis_pos[seat] + 0.03 * back
+        yaw = np.arctan2(-back[1], -back[0])
+        target = Rotation.from_euler("ZYX", [yaw, -0.6 * angle, 0.0])
+        planned = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True)
+        effect.shift_w += w[:, None] * (target_pos - plan.pelvis_pos[idx])
+        effect.rotvec_w += w[:, None] * (target * planned.inv()).as_rotvec()
+        lumbar_target = -0.4 * angle
+        effect.lumbar_flexion += w * (lumbar_target - plan.ctrl[idx, _LUMBAR_FLEX])
+    elif p.kind == "sway":
+        grow = 0.7 * p.duration_s
+        envelope = np.where(tau < grow, minjerk(tau / grow),
+                            1.0 - minjerk((tau - grow) / (p.duration_s - grow)))
+        envelope = np.where((tau < 0) | (tau > p.duration_s), 0.0, envelope)
+        phase = 2 * np.pi * p.param("frequency_hz") * np.clip(tau, 0.0, None)
+        amp = np.radians(p.magnitude) * envelope
+        roll = amp * np.sin(phase)  # + tilts to the right
+        pitch = p.param("pitch_ratio") * amp * np.sin(phase - np.pi / 2)  # + forward
+        heading = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True).as_matrix()
+        fwd_t = heading[:, :, 0] * np.array([1.0, 1.0, 0.0])
+        fwd_t /= np.linalg.norm(fwd_t, axis=1, keepdims=True)
+        left_t = np.cross(_Z, fwd_t)
+        pivot = plan.ankle_w[idx].mean(axis=1)
+        rotvec = 0.4 * (roll[:, None] * fwd_t + pitch[:, None] * left_t)
+        effect.rotate_about(rotvec, pivot, plan.pelvis_pos[idx])
+        effect.lumbar_lateral += 0.6 * roll
+        effect.lumbar_flexion += 0.6 * pitch
+    else:  # pragma: no cover - KINDS is checked on construction of the config
+        raise ValueError(f"kind must be one of {', '.join(KINDS)}; got {p.kind!r}")
+
+
+def disturbance_arrays(perturbations: tuple[Perturbation, ...], plan: MotionPlan,
+                       body_mass_kg: float, t: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """At times ``t`` (n,) s: the thorax force (n, 3) N, pelvis-target shift (n, 3) m and rotation
+    vector (n, 3) rad (world frame), and actuator reference offsets (n, nu) rad, including the leg
+    references solved again for the moved pelvis (and, in a slip, the sliding foot)."""
+    effect = _Effect(t.shape[0])
+    for p in perturbations:
+        _act(p, t, plan, body_mass_kg, effect)
+    idx = _index(plan, t)
+    offset = np.zeros((t.shape[0], plan.ctrl.shape[1]))
+    offset[:, _LUMBAR_FLEX] = effect.lumbar_flexion
+    offset[:, _LUMBAR_LAT] = effect.lumbar_lateral
+    moved = (np.any(effect.shift_w != 0, axis=1) | np.any(effect.rotvec_w != 0, axis=1)
+             | np.any(effect.ankle_shift_w != 0, axis=(1, 2)))
+    if moved.any():
+        k = np.flatnonzero(moved)
+        rot = Rotation.from_rotvec(effect.rotvec_w[k]) * Rotation.from_quat(
+            plan.pelvis_quat[idx[k]], scalar_first=True)
+        pitch = rot.as_euler("ZYX")[:, 1]
+        legs = leg_references(plan.geometry, plan.pelvis_pos[idx[k]] + effect.shift_w[k],
+                              rot.as_quat(scalar_first=True), pitch,
+                              plan.ankle_w[idx[k]] + effect.ankle_shift_w[k],
+                              plan.toe_up[idx[k]])
+        for col in _LEG_COLUMNS:
+            offset[k, col] = legs[N.ACTUATED_JOINTS[col]] - plan.ctrl[idx[k], col]
+    return effect.force_w, effect.shift_w, effect.rotvec_w, offset
 
 
 class PerturbationHook:
-    """The disturbance of each control interval for a trial's ``perturbations``."""
+    """The disturbance of each control interval for a trial's ``perturbations``.
+
+    ``disturbance(world)`` gives the thorax force held over the interval (its value at the
+    interval's middle) and the pelvis shift/rotation and reference offsets to reach at the
+    interval's end (``World.step`` ramps them); ``None`` where nothing acts.
+    """
 
     def __init__(self, perturbations: tuple[Perturbation, ...], plan: MotionPlan,
-                 model: mujoco.MjModel) -> None:
+                 model: mujoco.MjModel, *, control_dt: float = CONTROL_DT_S) -> None:
         self.perturbations = perturbations
         self.plan = plan
         self.nu = model.nu
+        self.control_dt = control_dt
+        pelvis = model.body(N.PELVIS).id
+        self.body_mass_kg = float(model.body_subtreemass[pelvis])
+        n = round(plan.duration_s / control_dt) + 1
+        boundaries = np.arange(n + 1) * control_dt
+        force_mid, _, _, _ = disturbance_arrays(perturbations, plan, self.body_mass_kg,
+                                                boundaries[:-1] + 0.5 * control_dt)
+        _, shift, rotvec, offset = disturbance_arrays(perturbations, plan, self.body_mass_kg,
+                                                      boundaries)
+        self._force = force_mid
+        self._shift, self._rotvec, self._offset = shift, rotvec, offset
+        self._active = np.zeros(n, dtype=bool)
+        for p in perturbations:
+            k0 = int(np.floor(p.onset_s / control_dt))
+            k1 = int(np.ceil((p.onset_s + p.duration_s) / control_dt)) + 1
+            self._active[max(0, k0 - 1):k1] = True
+
+    def first_interval(self) -> int:
+        """The first control interval in which anything acts (``len`` of the trial if none)."""
+        hits = np.flatnonzero(self._active)
+        return int(hits[0]) if hits.size else len(self._active)
 
     def disturbance(self, world: World) -> Disturbance | None:
-        t0, t1 = world.time, world.time + world.control_dt
-        wrench = np.zeros(6)
-        for p in self.perturbations:
-            if p.onset_s < t1 and t0 < p.onset_s + p.duration_s:
-                wrench[:3] += p.magnitude * np.asarray(p.direction)
-        if not wrench.any():
+        if abs(world.control_dt - self.control_dt) > 1e-12:
+            raise ValueError(f"world.control_dt must be the hook's {self.control_dt} s; "
+                             f"got {world.control_dt}")
+        k = world.interval
+        if k >= len(self._active) or not self._active[k]:
             return None
-        zero = Disturbance.zero(self.nu)
-        return Disturbance(wrench, zero.pelvis_shift_w, zero.pelvis_rotvec_w, zero.ctrl_offset)
+        wrench = np.concatenate([self._force[k], np.zeros(3)])
+        return Disturbance(wrench, self._shift[k + 1], self._rotvec[k + 1], self._offset[k + 1])

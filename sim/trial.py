@@ -35,7 +35,7 @@ from sim.perturb import (
 )
 from sim.seeding import stream, trial_seed_sequence
 from sim.truth import ImuTruth
-from sim.world import World, build_model, model_hash
+from sim.world import World, WorldCheckpoint, build_model, model_hash
 
 
 @dataclass(frozen=True)
@@ -107,8 +107,9 @@ class SimulatedTrial:
         qpos: (intervals + 1, nq) generalised positions every control interval (for rendering).
         control_dt: control interval, s (one 100 Hz IMU sample).
         model_hash: SHA-256 of the participant's compiled MJCF.
-        warnings: MuJoCo warnings by name (empty when none).
-        max_penetration_m: deepest contact penetration per support surface, m.
+        warnings: MuJoCo warnings by name (empty when none), the larger count of the run and its
+            twin.
+        max_penetration_m: deepest contact penetration per support surface, m (run and twin).
     """
 
     key: TrialKey
@@ -143,14 +144,25 @@ class SimulatedTrial:
         return kinds[np.where(ev == NO_EVENT, len(self.perturbations), ev)]
 
 
-def _run_world(world: World, hook: PerturbationHook | None) -> None:
-    world.reset()
+def _run_world(world: World, hook: PerturbationHook | None, *,
+               checkpoint_at: int | None = None) -> WorldCheckpoint | None:
+    """Run ``world`` from its current interval to the end; return its checkpoint taken at the
+    start of interval ``checkpoint_at`` (if given)."""
+    checkpoint = None
     while not world.done:
+        if world.interval == checkpoint_at:
+            checkpoint = world.checkpoint()
         world.step(None if hook is None else hook.disturbance(world))
+    return checkpoint
 
 
 def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> SimulatedTrial:
-    """Simulate the trial ``key`` (and, if perturbed, its unperturbed twin) and label it."""
+    """Simulate the trial ``key`` (and, if perturbed, its unperturbed twin) and label it.
+
+    The perturbed run branches off the twin at the control interval before its first stumble
+    acts (``World.checkpoint`` / ``restore``): before that the two runs are the same computation,
+    so the branch is bit-identical to a perturbed run from t = 0 and saves its unperturbed part.
+    """
     cfg = config or SimulationConfig()
     participant = get_participant(key.participant)
     seq = key.seed_sequence()
@@ -160,11 +172,18 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> Sim
     world = World(model, plan)
     perturbations: tuple[Perturbation, ...] = ()
     twin_truth = None
+    twin_warnings: dict[str, int] = {}
+    twin_penetration = np.zeros(len(N.SUPPORT_SURFACES))
+    world.reset()
     if key.perturb:
         perturbations = draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"))
-        _run_world(world, None)
+        hook = PerturbationHook(perturbations, plan, model, control_dt=world.control_dt)
+        branch = _run_world(world, None, checkpoint_at=hook.first_interval())
         twin_truth = world.truth()
-        _run_world(world, PerturbationHook(perturbations, plan, model))
+        twin_warnings, twin_penetration = world.warnings(), world.max_penetration_m.copy()
+        if branch is not None:
+            world.restore(branch)
+            _run_world(world, hook)
     else:
         _run_world(world, None)
     truth = world.truth()
@@ -175,7 +194,10 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> Sim
         event_index[(truth.t >= p.onset_s) & (truth.t < p.onset_s + p.duration_s)] = k
     labels = (twin_labels(truth, twin_truth, perturbations, cfg.labels)
               if twin_truth is not None else no_labels(n))
-    surfaces = world.max_penetration_m
+    surfaces = np.maximum(world.max_penetration_m, twin_penetration)
+    warnings = dict(twin_warnings)
+    for name, count in world.warnings().items():
+        warnings[name] = max(warnings.get(name, 0), count)
     return SimulatedTrial(
         key=key,
         participant=participant,
@@ -189,7 +211,7 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> Sim
         qpos=world.qpos(),
         control_dt=world.control_dt,
         model_hash=model_hash(participant),
-        warnings=world.warnings(),
+        warnings=warnings,
         max_penetration_m={s: float(v) for s, v in zip(N.SUPPORT_SURFACES, surfaces,
                                                          strict=True)},
     )

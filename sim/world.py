@@ -25,6 +25,7 @@ Truth is recorded at every physics step: sample ``i`` is the state at ``t = i * 
 from __future__ import annotations
 
 import hashlib
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -40,7 +41,7 @@ CONTROL_DT_S: float = 0.01
 """One control interval = one IMU sample of the BNO055 at 100 Hz, s."""
 
 SETTLE_S: float = 1.0
-"""Unrecorded time for which ``World.reset`` holds the first posture so the trial starts at rest, s."""
+"""Unrecorded settling time in the first posture before t = 0 (the trial starts at rest), s."""
 
 _REFERENCE_MASS_KG = 62.0  # the mass models/humanoid.xml's gains are tuned for
 
@@ -179,6 +180,58 @@ class SensorLayout:
                             sl(N.SENSOR_MAG), sl(N.SENSOR_POS))
 
 
+def _copy_data(model: mujoco.MjModel, data: mujoco.MjData) -> mujoco.MjData:
+    out = mujoco.MjData(model)
+    mujoco.mj_copyData(out, model, data)
+    return out
+
+
+@dataclass(frozen=True)
+class WorldCheckpoint:
+    """A :class:`World`'s state between two control intervals (see ``World.checkpoint``)."""
+
+    interval: int
+    data: mujoco.MjData
+    disturbance: Disturbance
+    max_penetration_m: np.ndarray
+
+
+def raw_step_rate(model: mujoco.MjModel, *, seconds: float = 2.0,
+                  data: mujoco.MjData | None = None) -> float:
+    """Raw ``mj_step`` rate of ``model``: physics steps per second of wall time (a benchmark figure,
+    never part of a result; ``rate * opt.timestep`` is the real-time factor).
+
+    Steps a copy of ``data`` (default: the humanoid standing upright on the bedroom floor, clear
+    of the furniture, its feet in contact, pelvis target where the pelvis is) with the controls
+    held, for at least ``seconds`` of wall time after a short warm-up. Nothing else runs in the
+    loop (no Python per step beyond the call), unlike :meth:`World.step`.
+    """
+    if not seconds > 0:
+        raise ValueError(f"seconds must be > 0; got {seconds!r}")
+    d = mujoco.MjData(model)
+    if data is not None:
+        mujoco.mj_copyData(d, model, data)
+    else:
+        a = int(model.joint(N.ROOT_JOINT).qposadr[0])
+        d.qpos[a:a + 2] = _STANDING_SPOT_XY
+        mocap = int(model.body_mocapid[model.body(N.PELVIS_TARGET).id])
+        d.mocap_pos[mocap] = d.qpos[a:a + 3]
+        mujoco.mj_forward(model, d)
+    for _ in range(200):
+        mujoco.mj_step(model, d)
+    steps, start = 0, time.perf_counter()
+    while True:
+        for _ in range(500):
+            mujoco.mj_step(model, d)
+        steps += 500
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps / elapsed
+
+
+_STANDING_SPOT_XY = (1.7, -1.5)  # m, bedroom floor between the bed and the door
+
+
 class World:
     """One trial's simulation, stepped one control interval at a time (see the module docstring).
 
@@ -216,12 +269,32 @@ class World:
         n = self.n_intervals * substeps
         self._sensordata = np.zeros((n, model.nsensordata))
         self._qpos = np.zeros((self.n_intervals + 1, model.nq))
+        self._settled: mujoco.MjData | None = None
+        # Views into MjData (valid for its lifetime; mj_copyData writes through them).
+        self._views = (self.data.ctrl, self.data.mocap_pos[self._mocap],
+                       self.data.mocap_quat[self._mocap], self.data.sensordata)
         self.reset()
 
     # -- state -----------------------------------------------------------------------------
 
     def reset(self) -> None:
-        """Back to t = 0 with the humanoid in the plan's first posture, at rest."""
+        """Back to t = 0 with the humanoid in the plan's first posture, at rest.
+
+        The first call settles the body for ``SETTLE_S`` (unrecorded) and keeps that state; later
+        calls restore it, so every run of a ``World`` starts from the bit-identical state."""
+        m, d = self.model, self.data
+        if self._settled is None:
+            self._settle()
+            self._settled = _copy_data(m, d)
+        else:
+            mujoco.mj_copyData(d, m, self._settled)
+        self.interval = 0
+        self._disturbance = NO_DISTURBANCE
+        self.max_penetration_m = np.zeros(len(N.SUPPORT_SURFACES))
+        self._sensordata[:] = 0.0
+        self._qpos[0] = d.qpos
+
+    def _settle(self) -> None:
         m, d, p = self.model, self.data, self.plan
         mujoco.mj_resetData(m, d)
         a = self._root_qadr
@@ -236,11 +309,23 @@ class World:
             mujoco.mj_step(m, d)
         d.time = 0.0
         mujoco.mj_forward(m, d)
-        self.interval = 0
-        self._disturbance = NO_DISTURBANCE
-        self.max_penetration_m = np.zeros(len(N.SUPPORT_SURFACES))
-        self._sensordata[:] = 0.0
-        self._qpos[0] = d.qpos
+
+    def checkpoint(self) -> WorldCheckpoint:
+        """The complete state between two intervals (physics, interval, disturbance, contact
+        record), to :meth:`restore` later. The recorded samples so far stay in the world's
+        buffers; a restore keeps the ones before the checkpoint."""
+        return WorldCheckpoint(self.interval, _copy_data(self.model, self.data),
+                               self._disturbance, self.max_penetration_m.copy())
+
+    def restore(self, checkpoint: WorldCheckpoint) -> None:
+        """Continue from ``checkpoint`` (taken from this world): stepping on from it is
+        bit-identical to stepping on from the moment it was taken, and the samples recorded before
+        it are kept (those after it are overwritten as the world steps again)."""
+        mujoco.mj_copyData(self.data, self.model, checkpoint.data)
+        self.interval = checkpoint.interval
+        self._disturbance = checkpoint.disturbance
+        self.max_penetration_m = checkpoint.max_penetration_m.copy()
+        self._sensordata[self.interval * self.substeps:] = 0.0
 
     @property
     def time(self) -> float:
@@ -274,13 +359,15 @@ class World:
             rotvec = prev.pelvis_rotvec_w + r * (new.pelvis_rotvec_w - prev.pelvis_rotvec_w)
             quat = quat_multiply(rotvec_to_quat(rotvec), quat)
             ctrl = ctrl + prev.ctrl_offset + r * (new.ctrl_offset - prev.ctrl_offset)
-        k = self._mocap
+        d_ctrl, d_pos, d_quat, d_sensors = self._views
+        out = self._sensordata
+        step = mujoco.mj_step
         for j in range(self.substeps):
-            d.ctrl[:] = ctrl[j]
-            d.mocap_pos[k] = pos[j]
-            d.mocap_quat[k] = quat[j]
-            mujoco.mj_step(m, d)
-            self._sensordata[i0 + j] = d.sensordata
+            d_ctrl[:] = ctrl[j]
+            d_pos[:] = pos[j]
+            d_quat[:] = quat[j]
+            step(m, d)
+            out[i0 + j] = d_sensors
         self._disturbance = new
         self.interval += 1
         self._qpos[self.interval] = d.qpos
@@ -293,8 +380,10 @@ class World:
         contact = self.data.contact
         surface = self._surface_of_geom[contact.geom[:n]].max(axis=1)
         depth = -contact.dist[:n]
-        hit = surface >= 0
-        np.maximum.at(self.max_penetration_m, surface[hit], depth[hit])
+        deepest = self.max_penetration_m
+        for s, dep in zip(surface.tolist(), depth.tolist(), strict=True):
+            if s >= 0 and dep > deepest[s]:
+                deepest[s] = dep
 
     # -- read-out --------------------------------------------------------------------------
 
