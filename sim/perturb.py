@@ -26,13 +26,15 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     drops 3-6 cm and falls behind, and the trunk extends by ``magnitude`` degrees (60 % lumbar,
     40 % pelvis) at a peak rate of 120-160 deg/s (slip-induced trunk extension near 140 deg/s,
     Liu and Lockhart), held briefly, then recovered.
-``push`` (while standing): a lateral force of ``magnitude`` N on the thorax (at its centre of
-    mass) for 0.15-0.3 s. Because the pelvis is kinematic, the whole-body response is computed by
-    a reduced model, an inverted pendulum about the ankles (body mass, centre of mass at 56 % of
-    height, push at the thorax's height) that the person, after a 0.15 s reaction delay, brings
-    back with a PD balance torque (stiffness twice the gravitational one, damping ratio 0.9); the
-    pelvis target rolls about the ankles by that lean. The trunk's own reaction to the force is
-    MuJoCo's.
+``push`` (while standing): a lateral force of ``magnitude`` N (35-50 % of body weight, the
+    pushes that throw the trunk past the label thresholds; smaller ones are no stumble) on the
+    thorax, at its centre of mass, for 0.2-0.3 s. Because the pelvis is kinematic, the whole-body
+    response is computed by a reduced model, an inverted pendulum about the ankles (body mass,
+    centre of mass at 56 % of height, push at 72 %, the thorax's height) that leans freely until
+    the protective side step lands 0.3-0.4 s after the push began, then is brought back by a PD
+    balance torque (stiffness twice the gravitational one, damping ratio 0.9); the pelvis target
+    rolls about the ankles by that lean, the foot on the push side steps out under the hip (5 cm
+    lift) and steps back at the end. The trunk's own reaction to the force is MuJoCo's.
 ``failed_stand`` (during the stand-up, after seat-off): the person loses balance backwards and
     falls back onto the mattress: the pelvis target goes back to the seat the stand-up started
     from (3 cm further back) and the trunk falls backwards by ``magnitude`` degrees (60 % pelvis,
@@ -110,7 +112,8 @@ class Perturbation:
             direction, the failed stand's fall (backwards), the sway's facing direction.
         segment: the scripted segment at the onset.
         params: the kind's shape parameters, ``(name, value)`` pairs; names end in their unit
-            (``_s``, ``_m``, ``_hz``, ``_deg``, ``_deg_s``); ``stance_side`` is 0 left, 1 right.
+            (``_s``, ``_m``, ``_hz``, ``_deg``, ``_deg_s``); ``stance_side`` (slip) and
+            ``step_side`` (push) are 0 left, 1 right.
     """
 
     kind: str
@@ -149,9 +152,10 @@ class PerturbationConfig:
         slip_rate_deg_s: its peak rate, deg/s (about 140 deg/s, Liu and Lockhart).
         slip_distance_m: forward slide of the stance foot, m.
         slip_drop_m: drop of the pelvis, m.
-        push_force_n: lateral push on the thorax while standing, N.
+        push_body_weight: lateral push on the thorax while standing, fraction of body weight.
         push_duration_s: push duration, s.
-        push_reaction_s: delay before the balance response starts, s.
+        push_step_s: when the protective side step lands and the balance response starts, s
+            after the push began.
         failed_stand_fall_deg: backward trunk fall of a failed stand-up, deg.
         failed_stand_fall_s: the fall's duration, onset to impact, s (about 0.75 s).
         failed_stand_lie_s: time lying back before sitting up again, s.
@@ -169,9 +173,9 @@ class PerturbationConfig:
     slip_rate_deg_s: Range = (120.0, 160.0)
     slip_distance_m: Range = (0.10, 0.25)
     slip_drop_m: Range = (0.03, 0.06)
-    push_force_n: Range = (220.0, 380.0)
-    push_duration_s: Range = (0.15, 0.3)
-    push_reaction_s: Range = (0.15, 0.15)
+    push_body_weight: Range = (0.35, 0.5)
+    push_duration_s: Range = (0.2, 0.3)
+    push_step_s: Range = (0.3, 0.4)
     failed_stand_fall_deg: Range = (35.0, 55.0)
     failed_stand_fall_s: Range = (0.6, 0.9)
     failed_stand_lie_s: Range = (0.2, 0.6)
@@ -271,15 +275,24 @@ def _vec(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-def draw_perturbations(plan: MotionPlan, config: PerturbationConfig, rng: np.random.Generator
-                       ) -> tuple[Perturbation, ...]:
+def draw_perturbations(plan: MotionPlan, config: PerturbationConfig, rng: np.random.Generator,
+                       *, body_mass_kg: float) -> tuple[Perturbation, ...]:
     """One stumble per perturbed trial: kind, onset (inside a segment where the kind makes
-    sense, ``KIND_SEGMENTS``), magnitude and shape from ``rng``."""
+    sense, ``KIND_SEGMENTS``), magnitude and shape from ``rng``. ``body_mass_kg`` (the model's
+    humanoid mass, kg) scales the push."""
+    if not body_mass_kg > 0:
+        raise ValueError(f"body_mass_kg must be > 0; got {body_mass_kg!r}")
     kind = config.kinds[int(rng.integers(len(config.kinds)))]
-    return (_DRAW[kind](plan, config, rng),)
+    return (_DRAW[kind](plan, config, rng, body_mass_kg),)
 
 
-def _draw_trip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+def body_mass_kg(model: mujoco.MjModel) -> float:
+    """Mass of the humanoid (everything welded to the pelvis), kg."""
+    return float(model.body_subtreemass[model.body(N.PELVIS).id])
+
+
+def _draw_trip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
+               mass_kg: float
                ) -> Perturbation:
     walk = plan.span("walk")
     onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
@@ -296,7 +309,8 @@ def _draw_trip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
                         "walk", params)
 
 
-def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
+               mass_kg: float
                ) -> Perturbation:
     walk = plan.span("walk")
     onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
@@ -317,21 +331,22 @@ def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
                         "walk", params)
 
 
-def _draw_push(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
-               ) -> Perturbation:
+def _draw_push(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
+               mass_kg: float) -> Perturbation:
     stand = plan.span("stand")
     onset = stand.start_s + _uniform(rng, (0.1, 0.5)) * stand.duration_s
-    force = _uniform(rng, cfg.push_force_n)
+    force = _uniform(rng, cfg.push_body_weight) * mass_kg * _G
     push = _uniform(rng, cfg.push_duration_s)
-    reaction = _uniform(rng, cfg.push_reaction_s)
+    step = _uniform(rng, cfg.push_step_s)
     side = float(rng.choice([-1.0, 1.0]))
     _, left = _heading(plan, onset)
-    duration = push + 1.6
-    params = (("push_s", push), ("reaction_s", reaction))
+    duration = push + 1.8
+    params = (("push_s", push), ("step_s", step), ("step_side", 0.0 if side > 0 else 1.0))
     return Perturbation("push", onset, duration, force, "N", _vec(side * left), "stand", params)
 
 
-def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
+               mass_kg: float
                        ) -> Perturbation:
     sts = plan.span("stand_up")
     onset = sts.start_s + _uniform(rng, (0.42, 0.6)) * sts.duration_s
@@ -347,7 +362,8 @@ def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random
                         "stand_up", params)
 
 
-def _draw_sway(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator
+def _draw_sway(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
+               mass_kg: float
                ) -> Perturbation:
     stand, walk = plan.span("stand"), plan.span("walk")
     onset = _uniform(rng, (stand.start_s + 0.1 * stand.duration_s,
@@ -427,8 +443,9 @@ def _act(p: Perturbation, t: np.ndarray, plan: MotionPlan, body_mass_kg: float,
         effect.ankle_shift_w[:, int(p.param("stance_side"))] += np.outer(d, fwd)
     elif p.kind == "push":
         height = plan.geometry.scale * 1.75
+        step_s = p.param("step_s")
         lean = push_lean(tau, force_n=p.magnitude, push_s=p.param("push_s"),
-                         reaction_s=p.param("reaction_s"), mass_kg=body_mass_kg,
+                         reaction_s=step_s, mass_kg=body_mass_kg,
                          com_height_m=0.56 * height, push_height_m=0.72 * height,
                          end_s=p.duration_s)
         direction = np.asarray(p.direction)
@@ -436,6 +453,19 @@ def _act(p: Perturbation, t: np.ndarray, plan: MotionPlan, body_mass_kg: float,
         effect.rotate_about(np.outer(lean, np.cross(_Z, direction)), pivot, plan.pelvis_pos[idx])
         pushing = (tau >= 0.0) & (tau < p.param("push_s"))
         effect.force_w += np.outer(np.where(pushing, p.magnitude, 0.0), direction)
+        # The side step: out under the hip (landing at step_s), back in over the last 0.6 s.
+        landing = float(np.interp(step_s, tau, lean)) if tau[0] <= step_s <= tau[-1] else float(
+            push_lean(np.array([step_s]), force_n=p.magnitude, push_s=p.param("push_s"),
+                      reaction_s=step_s, mass_kg=body_mass_kg, com_height_m=0.56 * height,
+                      push_height_m=0.72 * height, end_s=p.duration_s)[0])
+        reach = plan.geometry.stand_hip_height * np.sin(landing)
+        out_u = (tau - (step_s - 0.25)) / 0.25
+        back_u = (tau - (p.duration_s - 0.6)) / 0.4
+        lateral = reach * (minjerk(out_u) - minjerk(back_u))
+        lift = 0.05 * plan.geometry.scale * (
+            np.sin(np.pi * np.clip(out_u, 0, 1)) ** 2 + np.sin(np.pi * np.clip(back_u, 0, 1)) ** 2)
+        foot = int(p.param("step_side"))
+        effect.ankle_shift_w[:, foot] += np.outer(lateral, direction) + np.outer(lift, _Z)
     elif p.kind == "failed_stand":
         fall, lie = p.param("fall_s"), p.param("lie_s")
         w = episode(tau, fall, lie, p.param("recovery_s"), lambda u: fall_profile(u, fall))
@@ -515,8 +545,7 @@ class PerturbationHook:
         self.plan = plan
         self.nu = model.nu
         self.control_dt = control_dt
-        pelvis = model.body(N.PELVIS).id
-        self.body_mass_kg = float(model.body_subtreemass[pelvis])
+        self.body_mass_kg = body_mass_kg(model)
         n = round(plan.duration_s / control_dt) + 1
         boundaries = np.arange(n + 1) * control_dt
         force_mid, _, _, _ = disturbance_arrays(perturbations, plan, self.body_mass_kg,

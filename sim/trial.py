@@ -31,6 +31,7 @@ from sim.perturb import (
     Perturbation,
     PerturbationConfig,
     PerturbationHook,
+    body_mass_kg,
     draw_perturbations,
 )
 from sim.seeding import stream, trial_seed_sequence
@@ -176,7 +177,8 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> Sim
     twin_penetration = np.zeros(len(N.SUPPORT_SURFACES))
     world.reset()
     if key.perturb:
-        perturbations = draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"))
+        perturbations = draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
+                                           body_mass_kg=body_mass_kg(model))
         hook = PerturbationHook(perturbations, plan, model, control_dt=world.control_dt)
         branch = _run_world(world, None, checkpoint_at=hook.first_interval())
         twin_truth = world.truth()
