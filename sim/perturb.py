@@ -44,8 +44,10 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     script by the end of the ``stand`` segment (at least 0.9 s for that).
 ``sway`` (dizzy; while standing or walking): a low-frequency (0.3-1 Hz) roll and pitch
     oscillation of the trunk (the pitch a fraction 0.3-1 of the roll, a quarter period behind, so
-    that the trunk circles) whose amplitude grows to ``magnitude`` degrees over 70 % of the episode
-    and dies out over the rest; 40 % of it is a whole-body sway about the ankles, 60 % lumbar.
+    that the trunk circles) whose amplitude grows to ``magnitude`` degrees, reached on the last roll
+    extreme before 75 % of the 2.5-4 s episode, and dies out over the rest; 40 % of it is a
+    whole-body sway about the ankles, 60 % lumbar. Being slow, a sway departs from the twin mostly
+    in orientation; its rate departure stays near 1 rad/s.
 
 Interpretation: a stumble never ends the scripted motion. The person recovers and continues, every
 disturbance returns smoothly to zero by ``onset_s + duration_s``, and the trial keeps its length,
@@ -104,7 +106,7 @@ class Perturbation:
 
     Attributes:
         kind: one of ``KINDS``.
-        onset_s: start, s from the trial's start.
+        onset_s: start, s from the trial's start (a control-interval boundary).
         duration_s: the whole episode (disturbance, recovery, return to the script), s.
         magnitude: its size, in ``unit`` (see ``KIND_UNITS``).
         unit: unit of ``magnitude``.
@@ -267,6 +269,14 @@ def _index(plan: MotionPlan, t: float | np.ndarray) -> np.ndarray | int:
     return int(i) if i.ndim == 0 else i
 
 
+def _on_grid(plan: MotionPlan, t: float) -> float:
+    """``t`` (s) moved to the nearest control-interval boundary, as a physics sample time exactly
+    (``plan.t``): stumbles start at step boundaries, so nothing moves before ``onset_s``."""
+    dt = plan.t[1] - plan.t[0]
+    substeps = round(CONTROL_DT_S / dt)
+    return float(plan.t[round(t / (dt * substeps)) * substeps])
+
+
 def _uniform(rng: np.random.Generator, bounds: Range) -> float:
     return float(rng.uniform(*bounds))
 
@@ -295,7 +305,7 @@ def _draw_trip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
                mass_kg: float
                ) -> Perturbation:
     walk = plan.span("walk")
-    onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
+    onset = _on_grid(plan, walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s)
     flexion = _uniform(rng, cfg.trip_flexion_deg)
     loading = _uniform(rng, cfg.trip_loading_s)
     recovery = _uniform(rng, cfg.recovery_s)
@@ -313,7 +323,7 @@ def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
                mass_kg: float
                ) -> Perturbation:
     walk = plan.span("walk")
-    onset = walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s
+    onset = _on_grid(plan, walk.start_s + _uniform(rng, (0.25, 0.7)) * walk.duration_s)
     extension = _uniform(rng, cfg.slip_extension_deg)
     rate = _uniform(rng, cfg.slip_rate_deg_s)
     distance = _uniform(rng, cfg.slip_distance_m)
@@ -334,7 +344,7 @@ def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
 def _draw_push(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generator,
                mass_kg: float) -> Perturbation:
     stand = plan.span("stand")
-    onset = stand.start_s + _uniform(rng, (0.1, 0.5)) * stand.duration_s
+    onset = _on_grid(plan, stand.start_s + _uniform(rng, (0.1, 0.5)) * stand.duration_s)
     force = _uniform(rng, cfg.push_body_weight) * mass_kg * _G
     push = _uniform(rng, cfg.push_duration_s)
     step = _uniform(rng, cfg.push_step_s)
@@ -349,7 +359,7 @@ def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random
                mass_kg: float
                        ) -> Perturbation:
     sts = plan.span("stand_up")
-    onset = sts.start_s + _uniform(rng, (0.42, 0.6)) * sts.duration_s
+    onset = _on_grid(plan, sts.start_s + _uniform(rng, (0.42, 0.6)) * sts.duration_s)
     angle = _uniform(rng, cfg.failed_stand_fall_deg)
     fall = _uniform(rng, cfg.failed_stand_fall_s)
     lie = _uniform(rng, cfg.failed_stand_lie_s)
@@ -366,15 +376,20 @@ def _draw_sway(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
                mass_kg: float
                ) -> Perturbation:
     stand, walk = plan.span("stand"), plan.span("walk")
-    onset = _uniform(rng, (stand.start_s + 0.1 * stand.duration_s,
-                           walk.start_s + 0.3 * walk.duration_s))
+    onset = _on_grid(plan, _uniform(rng, (stand.start_s + 0.1 * stand.duration_s,
+                                          walk.start_s + 0.3 * walk.duration_s)))
     amplitude = _uniform(rng, cfg.sway_amplitude_deg)
     freq = _uniform(rng, cfg.sway_frequency_hz)
     ratio = _uniform(rng, cfg.sway_pitch_ratio)
     duration = min(_uniform(rng, cfg.sway_duration_s), walk.end_s - onset)
+    # The amplitude peaks on a roll extreme (a quarter period past a whole number of periods),
+    # the last one before 75 % of the episode (or the first one, for a slow sway).
+    periods = max(0.0, np.floor(0.75 * duration * freq - 0.25))
+    peak = (periods + 0.25) / freq
+    duration = max(duration, peak + 0.25 / freq)
     fwd, _ = _heading(plan, onset)
     segment = "stand" if onset < stand.end_s else "walk"
-    params = (("frequency_hz", freq), ("pitch_ratio", ratio))
+    params = (("frequency_hz", freq), ("pitch_ratio", ratio), ("peak_s", float(peak)))
     return Perturbation("sway", onset, duration, amplitude, "deg", _vec(fwd), segment, params)
 
 
@@ -481,7 +496,7 @@ def _act(p: Perturbation, t: np.ndarray, plan: MotionPlan, body_mass_kg: float,
         lumbar_target = -0.4 * angle
         effect.lumbar_flexion += w * (lumbar_target - plan.ctrl[idx, _LUMBAR_FLEX])
     elif p.kind == "sway":
-        grow = 0.7 * p.duration_s
+        grow = p.param("peak_s")
         envelope = np.where(tau < grow, minjerk(tau / grow),
                             1.0 - minjerk((tau - grow) / (p.duration_s - grow)))
         envelope = np.where((tau < 0) | (tau > p.duration_s), 0.0, envelope)
@@ -554,11 +569,10 @@ class PerturbationHook:
                                                       boundaries)
         self._force = force_mid
         self._shift, self._rotvec, self._offset = shift, rotvec, offset
-        self._active = np.zeros(n, dtype=bool)
-        for p in perturbations:
-            k0 = int(np.floor(p.onset_s / control_dt))
-            k1 = int(np.ceil((p.onset_s + p.duration_s) / control_dt)) + 1
-            self._active[max(0, k0 - 1):k1] = True
+        # Interval k acts if its force or its end values are non-zero (elsewhere ``None``: the
+        # world ramps back to zero by itself and, before the onset, runs exactly as the twin).
+        self._active = (np.any(force_mid != 0, axis=1) | np.any(shift[1:] != 0, axis=1)
+                        | np.any(rotvec[1:] != 0, axis=1) | np.any(offset[1:] != 0, axis=1))
 
     def first_interval(self) -> int:
         """The first control interval in which anything acts (``len`` of the trial if none)."""
