@@ -183,6 +183,18 @@ def smooth_trapezoid(u: np.ndarray, ramp: float) -> np.ndarray:
     return pos / area
 
 
+def zyx_quat(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
+    """(n, 4) unit quaternions (w, x, y, z) of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (rad), the
+    paper's convention (closed form; ``Rotation.from_euler("ZYX", ...)`` up to sign)."""
+    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    return np.stack([cr * cp * cy + sr * sp * sy,
+                     sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy], axis=-1)
+
+
 def _rz(yaw: np.ndarray) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     out = np.zeros((*np.shape(yaw), 3, 3))
@@ -755,8 +767,7 @@ def leg_references(
 def _assemble(ch: dict, t: np.ndarray, spans: tuple[SegmentSpan, ...],
               geo: BodyGeometry) -> MotionPlan:
     n = t.shape[0]
-    euler = np.column_stack([ch["yaw"], ch["pitch"], ch["roll"]])
-    quat = Rotation.from_euler("ZYX", euler).as_quat(scalar_first=True)
+    quat = zyx_quat(ch["yaw"], ch["pitch"], ch["roll"])
     pelvis_pos = np.column_stack([ch["px"], ch["py"], ch["pz"]])
     ankle_w = np.stack([np.column_stack([ch[f"{k}ax"], ch[f"{k}ay"], ch[f"{k}az"]])
                         for k in ("l", "r")], axis=1)

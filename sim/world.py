@@ -198,12 +198,13 @@ class WorldCheckpoint:
 
 def raw_step_rate(model: mujoco.MjModel, *, seconds: float = 2.0,
                   data: mujoco.MjData | None = None) -> float:
-    """Raw ``mj_step`` rate of ``model``: physics steps per second of wall time (a benchmark figure,
-    never part of a result; ``rate * opt.timestep`` is the real-time factor).
+    """Raw ``mj_step`` rate of ``model``: physics steps per second of the calling thread's CPU time
+    (what one core does, even on a busy machine; a benchmark figure, never part of a result;
+    ``rate * opt.timestep`` is the real-time factor).
 
     Steps a copy of ``data`` (default: the humanoid standing upright on the bedroom floor, clear
     of the furniture, its feet in contact, pelvis target where the pelvis is) with the controls
-    held, for at least ``seconds`` of wall time after a short warm-up. Nothing else runs in the
+    held, for at least ``seconds`` of CPU time after a short warm-up. Nothing else runs in the
     loop (no Python per step beyond the call), unlike :meth:`World.step`.
     """
     if not seconds > 0:
@@ -219,12 +220,12 @@ def raw_step_rate(model: mujoco.MjModel, *, seconds: float = 2.0,
         mujoco.mj_forward(model, d)
     for _ in range(200):
         mujoco.mj_step(model, d)
-    steps, start = 0, time.perf_counter()
+    steps, start = 0, time.thread_time()
     while True:
         for _ in range(500):
             mujoco.mj_step(model, d)
         steps += 500
-        elapsed = time.perf_counter() - start
+        elapsed = time.thread_time() - start
         if elapsed >= seconds:
             return steps / elapsed
 
