@@ -11,6 +11,12 @@ A perturbed trial is simulated twice from the same plan and seed: with its stumb
 
 A departure that a stumble causes is labelled from the stumble's onset (the person is in danger
 from the moment of the trip, not only once the trunk has moved far), up to the departure's end.
+Only a departure run that *begins inside* a stumble's window (``onset_s`` to
+``onset_s + duration_s``, the whole episode) is extended; a run elsewhere is labelled as it is.
+Before the onset the perturbed run and its twin are the same computation (``sim.trial``), so no
+frame before an onset is ever unsafe. Each label is per frame: a slow sway whose rate departure
+crosses 1 rad/s only near its extremes gives an intermittent ``unsafe_velocity`` (no hysteresis,
+no minimum duration), while ``unsafe_orientation`` covers it continuously.
 """
 
 from __future__ import annotations
