@@ -33,7 +33,10 @@
   </default>
 
   <worldbody>
-    <geom name="floor" class="furniture" type="plane" size="0 0 0.05" material="floor"/>
+    <!-- A contact takes the larger friction of its two geoms: the humanoid's 0.9 governs, except
+         where sim.perturb makes a foot slippery (a slip on a wet spot lowers that foot's). -->
+    <geom name="floor" class="furniture" type="plane" size="0 0 0.05" material="floor"
+          friction="0.05 0.02 0.002"/>
 
     <!-- Bed: centre (0, 0), 2.0 x 0.9 m, frame 0-0.30 m, mattress 0.30-0.50 m. -->
     <geom name="bed_frame" class="furniture" size="1.0 0.45 0.15" pos="0 0 0.15" material="wood"/>

@@ -48,6 +48,9 @@ def side_joint(side: str, joint: str) -> str:
     return f"{side}_{joint}"
 
 
+# The feet's contact geoms (left, right): a slip lowers one's friction (sim.perturb).
+FOOT_GEOMS: tuple[str, str] = ("left_foot", "right_foot")
+
 # Bodies whose masses scale with the participant (the de Leva segments; see models/README.md).
 SEGMENT_BODIES: dict[str, tuple[str, ...]] = {
     "pelvis": (PELVIS,),

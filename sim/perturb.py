@@ -21,8 +21,9 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     (time constant sqrt(0.9 m / g) = 0.3 s) until the recovery step loads, 160-270 ms after the
     trip plus 0.12 s of trunk follow-through (DESIGN.md section 2, Pijnappels et al. 2005), then
     returns to the script.
-``slip`` (while walking): the stance foot (the lower of the two at the onset) slides forward
-    10-25 cm (slips longer than about 10 cm tend to end in falls, Lockhart et al. 2003), the pelvis
+``slip`` (while walking): the stance foot (the lower of the two at the onset) steps on a wet
+    spot (its friction drops to 0.08-0.15 while it slides) and its target slides forward 10-25 cm
+    (slips longer than about 10 cm tend to end in falls, Lockhart et al. 2003), the pelvis
     drops 3-6 cm and falls behind, and the trunk extends by ``magnitude`` degrees (60 % lumbar,
     40 % pelvis) at a peak rate of 120-160 deg/s (slip-induced trunk extension near 140 deg/s,
     Liu and Lockhart), held briefly, then recovered.
@@ -154,6 +155,8 @@ class PerturbationConfig:
         slip_rate_deg_s: its peak rate, deg/s (about 140 deg/s, Liu and Lockhart).
         slip_distance_m: forward slide of the stance foot, m.
         slip_drop_m: drop of the pelvis, m.
+        slip_friction: sliding friction coefficient under the slipping foot while it slides (a
+            wet or soapy floor; slips start where the available friction falls below about 0.2).
         push_body_weight: lateral push on the thorax while standing, fraction of body weight.
         push_duration_s: push duration, s.
         push_step_s: when the protective side step lands and the balance response starts, s
@@ -175,6 +178,7 @@ class PerturbationConfig:
     slip_rate_deg_s: Range = (120.0, 160.0)
     slip_distance_m: Range = (0.10, 0.25)
     slip_drop_m: Range = (0.03, 0.06)
+    slip_friction: Range = (0.08, 0.15)
     push_body_weight: Range = (0.35, 0.5)
     push_duration_s: Range = (0.2, 0.3)
     push_step_s: Range = (0.3, 0.4)
@@ -328,6 +332,7 @@ def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
     rate = _uniform(rng, cfg.slip_rate_deg_s)
     distance = _uniform(rng, cfg.slip_distance_m)
     drop = _uniform(rng, cfg.slip_drop_m)
+    friction = _uniform(rng, cfg.slip_friction)
     recovery = _uniform(rng, cfg.recovery_s)
     rise = 1.875 * extension / rate  # minimum-jerk peak rate = 1.875 x mean rate
     hold = 0.15
@@ -336,7 +341,7 @@ def _draw_slip(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random.Generat
     fwd, _ = _heading(plan, onset)
     params = (("rate_deg_s", rate), ("distance_m", distance), ("drop_m", drop),
               ("rise_s", rise), ("hold_s", hold), ("recovery_s", recovery),
-              ("stance_side", float(stance)))
+              ("stance_side", float(stance)), ("friction", friction))
     return Perturbation("slip", onset, rise + hold + recovery, extension, "deg", _vec(fwd),
                         "walk", params)
 
@@ -546,6 +551,19 @@ def disturbance_arrays(perturbations: tuple[Perturbation, ...], plan: MotionPlan
     return effect.force_w, effect.shift_w, effect.rotvec_w, offset
 
 
+def foot_friction(perturbations: tuple[Perturbation, ...], base: np.ndarray, t: np.ndarray
+                  ) -> np.ndarray:
+    """(n, 2) sliding friction coefficient of the left and right foot over the control intervals
+    starting at ``t`` (n,) s: ``base`` (2,) except under a slipping foot while it slides (from the
+    onset to the end of the slip's hold)."""
+    out = np.tile(np.asarray(base, dtype=float), (t.shape[0], 1))
+    for p in perturbations:
+        if p.kind == "slip":
+            sliding = (t >= p.onset_s) & (t < p.onset_s + p.param("rise_s") + p.param("hold_s"))
+            out[sliding, int(p.param("stance_side"))] = p.param("friction")
+    return out
+
+
 class PerturbationHook:
     """The disturbance of each control interval for a trial's ``perturbations``.
 
@@ -569,10 +587,14 @@ class PerturbationHook:
                                                       boundaries)
         self._force = force_mid
         self._shift, self._rotvec, self._offset = shift, rotvec, offset
+        base = model.geom_friction[[model.geom(g).id for g in N.FOOT_GEOMS], 0]
+        self._friction = foot_friction(perturbations, base, boundaries[:-1])
         # Interval k acts if its force or its end values are non-zero (elsewhere ``None``: the
         # world ramps back to zero by itself and, before the onset, runs exactly as the twin).
+        self._slippery = np.any(self._friction != base, axis=1)
         self._active = (np.any(force_mid != 0, axis=1) | np.any(shift[1:] != 0, axis=1)
-                        | np.any(rotvec[1:] != 0, axis=1) | np.any(offset[1:] != 0, axis=1))
+                        | np.any(rotvec[1:] != 0, axis=1) | np.any(offset[1:] != 0, axis=1)
+                        | self._slippery)
 
     def first_interval(self) -> int:
         """The first control interval in which anything acts (``len`` of the trial if none)."""
@@ -587,4 +609,6 @@ class PerturbationHook:
         if k >= len(self._active) or not self._active[k]:
             return None
         wrench = np.concatenate([self._force[k], np.zeros(3)])
-        return Disturbance(wrench, self._shift[k + 1], self._rotvec[k + 1], self._offset[k + 1])
+        friction = self._friction[k] if self._slippery[k] else None
+        return Disturbance(wrench, self._shift[k + 1], self._rotvec[k + 1], self._offset[k + 1],
+                           friction)

@@ -17,7 +17,10 @@ During an interval the actuators and the pelvis's mocap target follow ``plan`` s
 a :class:`Disturbance` (an external wrench on the thorax, held; a pelvis shift/rotation and
 reference offsets, ramped linearly from the previous interval's) is the one way anything else
 acts on the body: the perturbation hook (``sim.perturb``) and, later, an assistive controller
-act only at step boundaries, and cause no step in the pelvis path.
+act only at step boundaries, and cause no step in the pelvis path. A disturbance may also make a
+foot slippery (``foot_friction``): the world then sets that foot geom's friction in its model for
+the interval, and puts the model's own back as soon as the disturbance no longer asks for it (and
+on ``reset`` / ``restore``).
 Truth is recorded at every physics step: sample ``i`` is the state at ``t = i * timestep``
 (MuJoCo evaluates sensors at the start of ``mj_step``).
 """
@@ -124,13 +127,18 @@ class Disturbance:
         pelvis_shift_w: (3,) m, displacement of the pelvis target from the plan.
         pelvis_rotvec_w: (3,) rad, rotation vector (world frame) applied to the pelvis target.
         ctrl_offset: (nu,) rad, added to the actuator references.
-    The last three are reached at the end of the interval, ramped from the previous interval's.
+        foot_friction: (2,) sliding friction coefficient of the left and right foot geoms over
+            the interval (a slippery spot under a foot; a contact takes the larger of its two
+            geoms' coefficients and the floor's is low), ``None`` for the model's own; held.
+    The pelvis shift, rotation and reference offsets are reached at the end of the interval,
+    ramped from the previous interval's.
     """
 
     wrench_w: np.ndarray
     pelvis_shift_w: np.ndarray
     pelvis_rotvec_w: np.ndarray
     ctrl_offset: np.ndarray
+    foot_friction: np.ndarray | None = None
 
     @staticmethod
     def zero(nu: int = len(N.ACTUATED_JOINTS)) -> Disturbance:
@@ -194,6 +202,7 @@ class WorldCheckpoint:
     data: mujoco.MjData
     disturbance: Disturbance
     max_penetration_m: np.ndarray
+    foot_friction: np.ndarray
 
 
 def raw_step_rate(model: mujoco.MjModel, *, seconds: float = 2.0,
@@ -270,6 +279,9 @@ class World:
         n = self.n_intervals * substeps
         self._sensordata = np.zeros((n, model.nsensordata))
         self._qpos = np.zeros((self.n_intervals + 1, model.nq))
+        self._foot_geoms = np.array([model.geom(g).id for g in N.FOOT_GEOMS])
+        self._base_friction = model.geom_friction[self._foot_geoms, 0].copy()
+        self._foot_friction = self._base_friction.copy()
         self._settled: mujoco.MjData | None = None
         # Views into MjData (valid for its lifetime; mj_copyData writes through them).
         self._views = (self.data.ctrl, self.data.mocap_pos[self._mocap],
@@ -284,6 +296,7 @@ class World:
         The first call settles the body for ``SETTLE_S`` (unrecorded) and keeps that state; later
         calls restore it, so every run of a ``World`` starts from the bit-identical state."""
         m, d = self.model, self.data
+        self._set_foot_friction(self._base_friction)
         if self._settled is None:
             self._settle()
             self._settled = _copy_data(m, d)
@@ -316,7 +329,8 @@ class World:
         record), to :meth:`restore` later. The recorded samples so far stay in the world's
         buffers; a restore keeps the ones before the checkpoint."""
         return WorldCheckpoint(self.interval, _copy_data(self.model, self.data),
-                               self._disturbance, self.max_penetration_m.copy())
+                               self._disturbance, self.max_penetration_m.copy(),
+                               self._foot_friction.copy())
 
     def restore(self, checkpoint: WorldCheckpoint) -> None:
         """Continue from ``checkpoint`` (taken from this world): stepping on from it is
@@ -326,6 +340,7 @@ class World:
         self.interval = checkpoint.interval
         self._disturbance = checkpoint.disturbance
         self.max_penetration_m = checkpoint.max_penetration_m.copy()
+        self._set_foot_friction(checkpoint.foot_friction)
         self._sensordata[self.interval * self.substeps:] = 0.0
 
     @property
@@ -351,6 +366,8 @@ class World:
         new = NO_DISTURBANCE if disturbance is None else disturbance
         prev = self._disturbance
         d.xfrc_applied[self._thorax] = new.wrench_w
+        self._set_foot_friction(self._base_friction if new.foot_friction is None
+                                else new.foot_friction)
         i0 = self.interval * self.substeps
         i1 = i0 + self.substeps
         ctrl, pos, quat = p.ctrl[i0:i1], p.pelvis_pos[i0:i1], p.pelvis_quat[i0:i1]
@@ -373,6 +390,11 @@ class World:
         self.interval += 1
         self._qpos[self.interval] = d.qpos
         self._track_penetration()
+
+    def _set_foot_friction(self, friction: np.ndarray) -> None:
+        if not np.array_equal(friction, self._foot_friction):
+            self.model.geom_friction[self._foot_geoms, 0] = friction
+            self._foot_friction = np.array(friction, dtype=float)
 
     def _track_penetration(self) -> None:
         n = self.data.ncon

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sim import names as N
 from sim.motions import plan_motion
 from sim.participants import get_participant
 from sim.perturb import (
@@ -25,7 +26,7 @@ from sim.perturb import (
 )
 from sim.seeding import stream
 from sim.trial import SimulationConfig, TrialKey, simulate_trial
-from sim.world import World, build_model
+from sim.world import CONTROL_DT_S, World, build_model
 
 G = 9.81
 PENETRATION_TOLERANCE_M = {"floor": 0.01, "mattress": 0.02, "bed_frame": 0.01,
@@ -251,3 +252,37 @@ def test_draw_needs_a_body_mass():
     with pytest.raises(ValueError, match="body_mass_kg"):
         draw_perturbations(plan, PerturbationConfig(), np.random.default_rng(0),
                            body_mass_kg=0.0)
+
+
+def test_slip_foot_slides_on_its_slippery_spot_and_the_model_is_restored():
+    """The slipping foot's friction drops while it slides: it moves forward by at least half the
+    drawn slide more than in the twin; the model's friction is its own again afterwards."""
+    participant = get_participant("p1")
+    model = build_model(participant)
+    key = TrialKey("p1", "medium", seed=0)
+    plan = plan_motion(participant, "medium", stream(key.seed_sequence(), "motion"),
+                       dt=model.opt.timestep)
+    feet = [model.geom(g).id for g in N.FOOT_GEOMS]
+    base = model.geom_friction[feet].copy()
+    (p,) = draw_perturbations(plan, PerturbationConfig(kinds=("slip",)),
+                              np.random.default_rng(3), body_mass_kg=body_mass_kg(model))
+    hook = PerturbationHook((p,), plan, model)
+    foot = model.body(N.FOOT_GEOMS[int(p.param("stance_side"))]).id  # body named as its geom
+    k0 = round(p.onset_s / CONTROL_DT_S)
+    k1 = k0 + round((p.param("rise_s") + p.param("hold_s")) / CONTROL_DT_S)
+
+    def slide(with_hook: bool) -> float:
+        world = World(model, plan)
+        at = {}
+        while not world.done:
+            if world.interval in (k0, k1):
+                at[world.interval] = world.data.xpos[foot].copy()
+            if world.interval == k0 + 1 and with_hook:
+                assert model.geom_friction[feet[int(p.param("stance_side"))], 0] == p.param(
+                    "friction")
+            world.step(hook.disturbance(world) if with_hook else None)
+        return float(np.dot(at[k1] - at[k0], p.direction))
+
+    extra = slide(True) - slide(False)
+    assert extra > 0.5 * p.param("distance_m")
+    np.testing.assert_array_equal(model.geom_friction[feet], base)
