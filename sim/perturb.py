@@ -19,11 +19,11 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     catches up) and the trunk pitches forward by ``magnitude`` degrees of excess flexion (70 %
     lumbar, 30 % pelvis) with the accelerating profile of an inverted pendulum falling
     (time constant sqrt(0.9 m / g) = 0.3 s) until the recovery step loads, 160-270 ms after the
-    trip plus 0.12 s of trunk follow-through (DESIGN.md section 2, Pijnappels et al. 2005), then
-    returns to the script.
+    trip plus 0.12 s of trunk follow-through (DESIGN.md section 2), then returns to the script.
 ``slip`` (while walking): the stance foot (the lower of the two at the onset) steps on a wet
-    spot (its friction drops to 0.08-0.15 while it slides) and its target slides forward 10-25 cm
-    (slips longer than about 10 cm tend to end in falls, Lockhart et al. 2003), the pelvis
+    spot (its friction drops to 0.08-0.15 while it slides; walking needs about 0.2) and its target
+    slides forward 10-25 cm (slips beyond about 10 cm are the ones usually classed as hazardous;
+    both figures are recalled from the slip literature, not re-read), the pelvis
     drops 3-6 cm and falls behind, and the trunk extends by ``magnitude`` degrees (60 % lumbar,
     40 % pelvis) at a peak rate of 120-160 deg/s (slip-induced trunk extension near 140 deg/s,
     Liu and Lockhart), held briefly, then recovered.
@@ -48,7 +48,7 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     that the trunk circles) whose amplitude grows to ``magnitude`` degrees, reached on the last roll
     extreme before 75 % of the 2.5-4 s episode, and dies out over the rest; 40 % of it is a
     whole-body sway about the ankles, 60 % lumbar. Being slow, a sway departs from the twin mostly
-    in orientation; its rate departure stays near 1 rad/s.
+    in orientation; at 0.3 Hz and the smallest amplitude its rate departure stays below 1 rad/s.
 
 Interpretation: a stumble never ends the scripted motion. The person recovers and continues, every
 disturbance returns smoothly to zero by ``onset_s + duration_s``, and the trial keeps its length,
@@ -156,7 +156,7 @@ class PerturbationConfig:
         slip_distance_m: forward slide of the stance foot, m.
         slip_drop_m: drop of the pelvis, m.
         slip_friction: sliding friction coefficient under the slipping foot while it slides (a
-            wet or soapy floor; slips start where the available friction falls below about 0.2).
+            wet or soapy floor; walking needs about 0.2).
         push_body_weight: lateral push on the thorax while standing, fraction of body weight.
         push_duration_s: push duration, s.
         push_step_s: when the protective side step lands and the balance response starts, s
