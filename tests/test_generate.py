@@ -117,7 +117,8 @@ def test_killed_generate_process_then_rerun_gives_the_same_manifest(serial, tmp_
     out, _ = serial
     target = tmp_path / "killed"
     cmd = [sys.executable, "-m", "scenarios.generate", "--out", str(target), "--participants",
-           "p1", "--speeds", "fast", "--trials", "3", "--seed", "7", "--no-progress"]
+           "p1", "--speeds", "fast", "--trials", "3", "--seed", "7", "--workers", "2",
+           "--no-progress"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
@@ -126,16 +127,36 @@ def test_killed_generate_process_then_rerun_gives_the_same_manifest(serial, tmp_
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "generate finished before it could be killed"
+        workers = _children(proc.pid)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
+    # its pool workers notice and end too (none is left orphaned)
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
     assert not (target / MANIFEST_FILE).exists()
     assert 1 <= len(list((target / TRIALS_DIR).glob("*.parquet"))) < 3
     assert subprocess.run(cmd, cwd=REPO, capture_output=True).returncode == 0
     assert (target / MANIFEST_FILE).read_bytes() == (out / MANIFEST_FILE).read_bytes()
     assert _files(target) == _files(out)
+
+
+def _children(pid: int) -> list[int]:
+    """Child processes of ``pid`` (Linux /proc; empty elsewhere)."""
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _alive(pid: int) -> bool:
+    stat = Path(f"/proc/{pid}/stat")
+    try:
+        return stat.read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
 
 
 @pytest.mark.parametrize(("args", "message"), [
