@@ -303,8 +303,8 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
     print(format_events(summary["events"]))
     if trial.perturbations:
         print(f"detected {summary['detected_events']} of {len(trial.perturbations)} stumble(s); "
-              f"median latency {summary['latency_s'] if summary['latency_s'] is not None else '-'}"
-              " s")
+              "median latency "
+              + ("-" if summary["latency_s"] is None else f"{summary['latency_s']:.2f} s"))
     segs = [(s.name, s.start_s, s.end_s) for s in trial.segments]
     perts = meta["perturbations"]
     title = _title(key)
