@@ -68,6 +68,7 @@ from scipy.spatial.transform import Rotation
 
 from sim import names as N
 from sim.motions import MotionPlan, leg_references, minjerk
+from sim.participants import REFERENCE_HEIGHT_M
 from sim.world import CONTROL_DT_S, Disturbance, World
 
 KINDS: tuple[str, ...] = ("trip", "slip", "push", "failed_stand", "sway")
@@ -438,88 +439,96 @@ class _Effect:
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-def _act(p: Perturbation, t: np.ndarray, plan: MotionPlan, body_mass_kg: float,
-         effect: _Effect) -> None:
-    tau = t - p.onset_s
-    idx = _index(plan, t)
+def _act_trip(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
+              mass_kg: float, effect: _Effect) -> None:
     fwd = np.asarray(p.direction)
-    if p.kind == "trip":
-        w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"),
-                    lambda u: fall_profile(u, p.param("rise_s")))
-        lag = episode(tau, p.param("loading_s"), 0.0, p.param("recovery_s"))
-        flex = np.radians(p.magnitude) * w
-        left = np.cross(_Z, fwd)
-        effect.lumbar_flexion += 0.7 * flex
-        effect.rotvec_w += np.outer(0.3 * flex, left)
-        effect.shift_w -= np.outer(p.param("pelvis_lag_m") * lag, fwd)
-    elif p.kind == "slip":
-        w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"))
-        ext = np.radians(p.magnitude) * w
-        left = np.cross(_Z, fwd)
-        effect.lumbar_flexion -= 0.6 * ext
-        effect.rotvec_w -= np.outer(0.4 * ext, left)
-        d = p.param("distance_m") * w
-        effect.shift_w += np.outer(-0.3 * d, fwd) - np.outer(p.param("drop_m") * w, _Z)
-        effect.ankle_shift_w[:, int(p.param("stance_side"))] += np.outer(d, fwd)
-    elif p.kind == "push":
-        height = plan.geometry.scale * 1.75
-        step_s = p.param("step_s")
-        lean = push_lean(tau, force_n=p.magnitude, push_s=p.param("push_s"),
-                         reaction_s=step_s, mass_kg=body_mass_kg,
-                         com_height_m=0.56 * height, push_height_m=0.72 * height,
-                         end_s=p.duration_s)
-        direction = np.asarray(p.direction)
-        pivot = plan.ankle_w[idx].mean(axis=1)
-        effect.rotate_about(np.outer(lean, np.cross(_Z, direction)), pivot, plan.pelvis_pos[idx])
-        pushing = (tau >= 0.0) & (tau < p.param("push_s"))
-        effect.force_w += np.outer(np.where(pushing, p.magnitude, 0.0), direction)
-        # The side step: out under the hip (landing at step_s), back in over the last 0.6 s.
-        landing = float(np.interp(step_s, tau, lean)) if tau[0] <= step_s <= tau[-1] else float(
-            push_lean(np.array([step_s]), force_n=p.magnitude, push_s=p.param("push_s"),
-                      reaction_s=step_s, mass_kg=body_mass_kg, com_height_m=0.56 * height,
-                      push_height_m=0.72 * height, end_s=p.duration_s)[0])
-        reach = plan.geometry.stand_hip_height * np.sin(landing)
-        out_u = (tau - (step_s - 0.25)) / 0.25
-        back_u = (tau - (p.duration_s - 0.6)) / 0.4
-        lateral = reach * (minjerk(out_u) - minjerk(back_u))
-        lift = 0.05 * plan.geometry.scale * (
-            np.sin(np.pi * np.clip(out_u, 0, 1)) ** 2 + np.sin(np.pi * np.clip(back_u, 0, 1)) ** 2)
-        foot = int(p.param("step_side"))
-        effect.ankle_shift_w[:, foot] += np.outer(lateral, direction) + np.outer(lift, _Z)
-    elif p.kind == "failed_stand":
-        fall, lie = p.param("fall_s"), p.param("lie_s")
-        w = episode(tau, fall, lie, p.param("recovery_s"), lambda u: fall_profile(u, fall))
-        angle = np.radians(p.magnitude)
-        back = np.asarray(p.direction)  # backwards, horizontal
-        seat = _index(plan, p.param("seat_t_s"))
-        target_pos = plan.pelvis_pos[seat] + 0.03 * back
-        yaw = np.arctan2(-back[1], -back[0])
-        target = Rotation.from_euler("ZYX", [yaw, -0.6 * angle, 0.0])
-        planned = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True)
-        effect.shift_w += w[:, None] * (target_pos - plan.pelvis_pos[idx])
-        effect.rotvec_w += w[:, None] * (target * planned.inv()).as_rotvec()
-        lumbar_target = -0.4 * angle
-        effect.lumbar_flexion += w * (lumbar_target - plan.ctrl[idx, _LUMBAR_FLEX])
-    elif p.kind == "sway":
-        grow = p.param("peak_s")
-        envelope = np.where(tau < grow, minjerk(tau / grow),
-                            1.0 - minjerk((tau - grow) / (p.duration_s - grow)))
-        envelope = np.where((tau < 0) | (tau > p.duration_s), 0.0, envelope)
-        phase = 2 * np.pi * p.param("frequency_hz") * np.clip(tau, 0.0, None)
-        amp = np.radians(p.magnitude) * envelope
-        roll = amp * np.sin(phase)  # + tilts to the right
-        pitch = p.param("pitch_ratio") * amp * np.sin(phase - np.pi / 2)  # + forward
-        heading = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True).as_matrix()
-        fwd_t = heading[:, :, 0] * np.array([1.0, 1.0, 0.0])
-        fwd_t /= np.linalg.norm(fwd_t, axis=1, keepdims=True)
-        left_t = np.cross(_Z, fwd_t)
-        pivot = plan.ankle_w[idx].mean(axis=1)
-        rotvec = 0.4 * (roll[:, None] * fwd_t + pitch[:, None] * left_t)
-        effect.rotate_about(rotvec, pivot, plan.pelvis_pos[idx])
-        effect.lumbar_lateral += 0.6 * roll
-        effect.lumbar_flexion += 0.6 * pitch
-    else:  # pragma: no cover - KINDS is checked on construction of the config
-        raise ValueError(f"kind must be one of {', '.join(KINDS)}; got {p.kind!r}")
+    w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"),
+                lambda u: fall_profile(u, p.param("rise_s")))
+    lag = episode(tau, p.param("loading_s"), 0.0, p.param("recovery_s"))
+    flex = np.radians(p.magnitude) * w
+    effect.lumbar_flexion += 0.7 * flex
+    effect.rotvec_w += np.outer(0.3 * flex, np.cross(_Z, fwd))  # forward pitch (about left)
+    effect.shift_w -= np.outer(p.param("pelvis_lag_m") * lag, fwd)
+
+
+def _act_slip(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
+              mass_kg: float, effect: _Effect) -> None:
+    fwd = np.asarray(p.direction)
+    w = episode(tau, p.param("rise_s"), p.param("hold_s"), p.param("recovery_s"))
+    ext = np.radians(p.magnitude) * w
+    effect.lumbar_flexion -= 0.6 * ext
+    effect.rotvec_w -= np.outer(0.4 * ext, np.cross(_Z, fwd))  # backward pitch
+    d = p.param("distance_m") * w
+    effect.shift_w += np.outer(-0.3 * d, fwd) - np.outer(p.param("drop_m") * w, _Z)
+    effect.ankle_shift_w[:, int(p.param("stance_side"))] += np.outer(d, fwd)
+
+
+def _act_push(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
+              mass_kg: float, effect: _Effect) -> None:
+    height = plan.geometry.scale * REFERENCE_HEIGHT_M
+    step_s = p.param("step_s")
+
+    def lean_at(times: np.ndarray) -> np.ndarray:
+        return push_lean(times, force_n=p.magnitude, push_s=p.param("push_s"),
+                         reaction_s=step_s, mass_kg=mass_kg, com_height_m=0.56 * height,
+                         push_height_m=0.72 * height, end_s=p.duration_s)
+
+    direction = np.asarray(p.direction)
+    pivot = plan.ankle_w[idx].mean(axis=1)
+    effect.rotate_about(np.outer(lean_at(tau), np.cross(_Z, direction)), pivot,
+                        plan.pelvis_pos[idx])
+    pushing = (tau >= 0.0) & (tau < p.param("push_s"))
+    effect.force_w += np.outer(np.where(pushing, p.magnitude, 0.0), direction)
+    # The side step: out under the hip (landing at step_s), back in over the last 0.6 s.
+    reach = plan.geometry.stand_hip_height * np.sin(float(lean_at(np.array([step_s]))[0]))
+    out_u = (tau - (step_s - 0.25)) / 0.25
+    back_u = (tau - (p.duration_s - 0.6)) / 0.4
+    lateral = reach * (minjerk(out_u) - minjerk(back_u))
+    lift = 0.05 * plan.geometry.scale * (
+        np.sin(np.pi * np.clip(out_u, 0, 1)) ** 2 + np.sin(np.pi * np.clip(back_u, 0, 1)) ** 2)
+    foot = int(p.param("step_side"))
+    effect.ankle_shift_w[:, foot] += np.outer(lateral, direction) + np.outer(lift, _Z)
+
+
+def _act_failed_stand(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
+                      mass_kg: float, effect: _Effect) -> None:
+    fall, lie = p.param("fall_s"), p.param("lie_s")
+    w = episode(tau, fall, lie, p.param("recovery_s"), lambda u: fall_profile(u, fall))
+    angle = np.radians(p.magnitude)
+    back = np.asarray(p.direction)  # backwards, horizontal
+    seat = _index(plan, p.param("seat_t_s"))
+    target_pos = plan.pelvis_pos[seat] + 0.03 * back
+    yaw = np.arctan2(-back[1], -back[0])
+    target = Rotation.from_euler("ZYX", [yaw, -0.6 * angle, 0.0])
+    planned = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True)
+    effect.shift_w += w[:, None] * (target_pos - plan.pelvis_pos[idx])
+    effect.rotvec_w += w[:, None] * (target * planned.inv()).as_rotvec()
+    effect.lumbar_flexion += w * (-0.4 * angle - plan.ctrl[idx, _LUMBAR_FLEX])
+
+
+def _act_sway(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
+              mass_kg: float, effect: _Effect) -> None:
+    grow = p.param("peak_s")
+    envelope = np.where(tau < grow, minjerk(tau / grow),
+                        1.0 - minjerk((tau - grow) / (p.duration_s - grow)))
+    envelope = np.where((tau < 0) | (tau > p.duration_s), 0.0, envelope)
+    phase = 2 * np.pi * p.param("frequency_hz") * np.clip(tau, 0.0, None)
+    amp = np.radians(p.magnitude) * envelope
+    roll = amp * np.sin(phase)  # + tilts to the right
+    pitch = p.param("pitch_ratio") * amp * np.sin(phase - np.pi / 2)  # + forward
+    heading = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True).as_matrix()
+    fwd_t = heading[:, :, 0] * np.array([1.0, 1.0, 0.0])
+    fwd_t /= np.linalg.norm(fwd_t, axis=1, keepdims=True)
+    left_t = np.cross(_Z, fwd_t)
+    pivot = plan.ankle_w[idx].mean(axis=1)
+    rotvec = 0.4 * (roll[:, None] * fwd_t + pitch[:, None] * left_t)
+    effect.rotate_about(rotvec, pivot, plan.pelvis_pos[idx])
+    effect.lumbar_lateral += 0.6 * roll
+    effect.lumbar_flexion += 0.6 * pitch
+
+
+_ACT = {"trip": _act_trip, "slip": _act_slip, "push": _act_push,
+        "failed_stand": _act_failed_stand, "sway": _act_sway}
 
 
 def disturbance_arrays(perturbations: tuple[Perturbation, ...], plan: MotionPlan,
@@ -529,9 +538,9 @@ def disturbance_arrays(perturbations: tuple[Perturbation, ...], plan: MotionPlan
     vector (n, 3) rad (world frame), and actuator reference offsets (n, nu) rad, including the leg
     references solved again for the moved pelvis (and, in a slip, the sliding foot)."""
     effect = _Effect(t.shape[0])
-    for p in perturbations:
-        _act(p, t, plan, body_mass_kg, effect)
     idx = _index(plan, t)
+    for p in perturbations:
+        _ACT[p.kind](p, t - p.onset_s, idx, plan, body_mass_kg, effect)
     offset = np.zeros((t.shape[0], plan.ctrl.shape[1]))
     offset[:, _LUMBAR_FLEX] = effect.lumbar_flexion
     offset[:, _LUMBAR_LAT] = effect.lumbar_lateral
