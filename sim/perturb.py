@@ -40,7 +40,9 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     falls back onto the mattress: the pelvis target goes back to the seat the stand-up started
     from (3 cm further back) and the trunk falls backwards by ``magnitude`` degrees (60 % pelvis,
     40 % lumbar), over 0.6-0.9 s with the accelerating inverted-pendulum profile (a fall takes about
-    0.75 s from onset to impact, DESIGN.md section 2); the thorax lands on the mattress and takes
+    0.75 s from onset to impact, DESIGN.md section 2; longer when the trunk starts deep in its
+    forward lean, so that the planned peak rate stays at most 5 rad/s); the thorax lands on the
+    mattress and takes
     contacts there. The person lies back for 0.2-0.6 s, then sits up and stands again, rejoining the
     script by the end of the ``stand`` segment (at least 0.9 s for that).
 ``sway`` (dizzy; while standing or walking): a low-frequency (0.3-1 Hz) roll and pitch
@@ -165,6 +167,9 @@ class PerturbationConfig:
         failed_stand_fall_deg: backward trunk fall of a failed stand-up, deg.
         failed_stand_fall_s: the fall's duration, onset to impact, s (about 0.75 s).
         failed_stand_lie_s: time lying back before sitting up again, s.
+        max_fall_rate_rad_s: the failed stand's planned fall is slowed (lengthened) until its peak
+            trunk rate is at most this, rad/s (an assumption: measured backward falls peak at a
+            few rad/s, above the 3.1 rad/s of daily activities).
         sway_amplitude_deg: peak trunk roll amplitude of a dizzy sway, deg.
         sway_frequency_hz: its frequency, Hz (0.3-1 Hz).
         sway_pitch_ratio: pitch amplitude / roll amplitude.
@@ -186,6 +191,7 @@ class PerturbationConfig:
     failed_stand_fall_deg: Range = (35.0, 55.0)
     failed_stand_fall_s: Range = (0.6, 0.9)
     failed_stand_lie_s: Range = (0.2, 0.6)
+    max_fall_rate_rad_s: float = 5.0
     sway_amplitude_deg: Range = (18.0, 28.0)
     sway_frequency_hz: Range = (0.3, 1.0)
     sway_pitch_ratio: Range = (0.3, 1.0)
@@ -196,8 +202,11 @@ class PerturbationConfig:
         if unknown or not self.kinds:
             raise ValueError(f"PerturbationConfig.kinds must be a non-empty subset of "
                              f"{', '.join(KINDS)}; got {self.kinds!r}")
+        if not self.max_fall_rate_rad_s > 0:
+            raise ValueError(f"PerturbationConfig.max_fall_rate_rad_s must be > 0; "
+                             f"got {self.max_fall_rate_rad_s!r}")
         for name, value in vars(self).items():
-            if name == "kinds":
+            if name in ("kinds", "max_fall_rate_rad_s"):
                 continue
             lo, hi = value
             if not (0 <= lo <= hi):
@@ -216,6 +225,14 @@ def fall_profile(u: np.ndarray, duration_s: float,
     u = np.clip(u, 0.0, 1.0)
     k = duration_s / time_constant_s
     return (np.cosh(u * k) - 1.0) / (np.cosh(k) - 1.0)
+
+
+def fall_peak_rate(angle_rad: float, duration_s: float,
+                   time_constant_s: float = PENDULUM_TIME_CONSTANT_S) -> float:
+    """Peak rate (rad/s, at the end) of ``angle_rad`` covered with :func:`fall_profile` in
+    ``duration_s``: ``angle k sinh(k) / (T (cosh(k) - 1))``, ``k = T / tc``."""
+    k = duration_s / time_constant_s
+    return float(abs(angle_rad) * k * np.sinh(k) / (duration_s * (np.cosh(k) - 1.0)))
 
 
 def episode(tau: np.ndarray, rise_s: float, hold_s: float, return_s: float,
@@ -369,11 +386,21 @@ def _draw_failed_stand(plan: MotionPlan, cfg: PerturbationConfig, rng: np.random
     angle = _uniform(rng, cfg.failed_stand_fall_deg)
     fall = _uniform(rng, cfg.failed_stand_fall_s)
     lie = _uniform(rng, cfg.failed_stand_lie_s)
+    # The trunk falls from its planned forward lean at the onset to ``angle`` behind the vertical;
+    # a deep lean makes that a long way: the fall is lengthened and its profile's time constant
+    # raised (towards uniform acceleration, whose peak is 2 x the mean rate) until its peak rate
+    # is at most ``max_fall_rate_rad_s``.
+    i = _index(plan, onset)
+    travel = float(plan.pelvis_pitch[i] + plan.ctrl[i, _LUMBAR_FLEX]) + np.radians(angle)
+    fall = max(fall, 2.2 * travel / cfg.max_fall_rate_rad_s)
+    tc = PENDULUM_TIME_CONSTANT_S
+    while fall_peak_rate(travel, fall, tc) > cfg.max_fall_rate_rad_s:
+        tc *= 1.1
     # Stand up again by the end of the quiet standing that precedes the walk.
     back = max(0.9, plan.span("stand").end_s - (onset + fall + lie))
     fwd, _ = _heading(plan, sts.start_s)
     params = (("fall_s", fall), ("lie_s", lie), ("recovery_s", back),
-              ("seat_t_s", sts.start_s))
+              ("seat_t_s", sts.start_s), ("time_constant_s", tc))
     return Perturbation("failed_stand", onset, fall + lie + back, angle, "deg", _vec(-fwd),
                         "stand_up", params)
 
@@ -493,7 +520,8 @@ def _act_push(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPla
 def _act_failed_stand(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPlan,
                       mass_kg: float, effect: _Effect) -> None:
     fall, lie = p.param("fall_s"), p.param("lie_s")
-    w = episode(tau, fall, lie, p.param("recovery_s"), lambda u: fall_profile(u, fall))
+    w = episode(tau, fall, lie, p.param("recovery_s"),
+                lambda u: fall_profile(u, fall, p.param("time_constant_s")))
     angle = np.radians(p.magnitude)
     back = np.asarray(p.direction)  # backwards, horizontal
     seat = _index(plan, p.param("seat_t_s"))

@@ -21,6 +21,7 @@ from sim.perturb import (
     disturbance_arrays,
     draw_perturbations,
     episode,
+    fall_peak_rate,
     fall_profile,
     push_lean,
 )
@@ -150,6 +151,12 @@ def test_draws_sit_in_their_segment_and_ranges(kind):
         assert np.linalg.norm(p.direction) == pytest.approx(1.0)
         d = p.to_dict()
         assert d["kind"] == kind and isinstance(d["params"], dict)
+        if kind == "failed_stand":  # the planned fall never exceeds the configured peak rate
+            i = round(p.onset_s / model.opt.timestep)
+            lumbar = plan.ctrl[i, N.ACTUATED_JOINTS.index(N.LUMBAR_FLEXION)]
+            travel = plan.pelvis_pitch[i] + lumbar + np.radians(p.magnitude)
+            assert fall_peak_rate(travel, p.param("fall_s"), p.param("time_constant_s")) <= (
+                config.max_fall_rate_rad_s)
 
 
 def test_draws_are_deterministic_and_seed_dependent():
@@ -211,6 +218,10 @@ def test_profiles():
     f = fall_profile(u, 0.75)
     assert f[0] == 0.0 and f[-1] == pytest.approx(1.0)
     assert np.all(np.diff(f) > 0) and np.all(np.diff(f, 2) > -1e-12)  # accelerates throughout
+    for tc in (0.3, 3.0):  # the closed-form peak rate is the profile's end slope
+        u = np.array([1.0 - 1e-6, 1.0])
+        slope = np.diff(fall_profile(u, 0.75, tc))[0] / (1e-6 * 0.75)
+        assert fall_peak_rate(1.0, 0.75, tc) == pytest.approx(slope, rel=1e-4)
     tau = np.linspace(-0.5, 3.0, 701)
     w = episode(tau, 0.4, 0.2, 1.0)
     assert w[tau < 0].max() == 0 and w[tau > 1.6].max() == 0
