@@ -160,9 +160,10 @@ def _run_world(world: World, hook: PerturbationHook | None, *,
 def simulate_trial(key: TrialKey, config: SimulationConfig | None = None) -> SimulatedTrial:
     """Simulate the trial ``key`` (and, if perturbed, its unperturbed twin) and label it.
 
-    The perturbed run branches off the twin at the control interval before its first stumble
-    acts (``World.checkpoint`` / ``restore``): before that the two runs are the same computation,
-    so the branch is bit-identical to a perturbed run from t = 0 and saves its unperturbed part.
+    The perturbed run branches off the twin at the first control interval in which a stumble acts
+    (``PerturbationHook.first_interval``; ``World.checkpoint`` / ``restore``): before that the two
+    runs are the same computation, so the branch is bit-identical to a perturbed run from t = 0
+    (``tests/test_perturb.py``) and saves its unperturbed part.
     """
     cfg = config or SimulationConfig()
     participant = get_participant(key.participant)
