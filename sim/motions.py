@@ -405,21 +405,30 @@ class _Scripter:
             *_arms(10.0, 25.0, 25.0, 0.0, 0.4),
             *_arms(5.0, 10.0, 15.0, 0.6, 1.0),
         ]
-        leg = 0.995 * (g.thigh + g.shank)
         floor_rel = g.ankle_height + 0.002 - self.z_bed_seat
+        # Where the feet are at the start, in the pelvis's heading frame (forward, |lateral|, up):
+        # the script continues from there, so no reference steps at the segment boundary.
+        c, s = np.cos(st["yaw"]), np.sin(st["yaw"])
+        dx, dy = st["lax"] - st["px"], st["lay"] - st["py"]
+        rel0_x, rel0_y = c * dx + s * dy, -s * dx + c * dy
+        rel0_z = st["laz"] - st["pz"]
+        hook_x = 0.72 * g.scale  # knees half bent (about 85 deg): ankles this far before the hips
+        lift = 0.03 * g.scale  # heels carried this far above the mattress while they swing round
 
         def legs(ch, t, T):
             u = t / T
-            # The legs swing round, nearly straight, just above the mattress, then bend over the
-            # edge once the turn is mostly done.
-            rel_x = leg + (rel_end - leg) * minjerk((u - 0.55) / 0.45)
-            lift = 0.06 * g.scale * np.sin(np.pi * np.clip((u - 0.05) / 0.7, 0, 1))
-            drop = minjerk((u - 0.6) / 0.4)
-            z0 = st["laz"] - st["pz"]  # ankles at hip height on the mattress
-            rel_z = lift + z0 + (floor_rel - z0) * drop
-            toe = np.radians(85.0) * (1.0 - drop)
-            _feet_from_heading(ch, rel_x, g.hip_half_width * (1 + 0.3 * minjerk(u)),
-                               ch["pz"] + rel_z, toe)
+            # Draw the knees up (heels off the mattress), swing the bent legs round with the
+            # pelvis, then lower the shanks over the bed's edge until the feet stand on the floor
+            # as the turn completes.
+            bend = minjerk(u / 0.4)
+            lower = minjerk((u - 0.5) / 0.5)
+            rel_x = rel0_x + (hook_x - rel0_x) * bend + (rel_end - hook_x) * lower
+            rel_z = (rel0_z + lift * minjerk(u / 0.3) * (1.0 - lower)
+                     + (floor_rel - rel0_z) * lower)
+            half_width = rel0_y + (1.3 * g.hip_half_width - rel0_y) * minjerk(u)
+            toe = np.radians(85.0) + (np.radians(50.0) - np.radians(85.0)) * bend
+            toe = toe * (1.0 - lower)
+            _feet_from_heading(ch, rel_x, half_width, ch["pz"] + rel_z, toe)
 
         return self.moving("rotate_out", st, moves, legs)
 
