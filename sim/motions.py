@@ -217,6 +217,7 @@ class BodyGeometry:
     shank: float
     ankle_height: float
     seat_clearance: float  # hip centre above the seat surface when seated (thigh radius)
+    thigh_radius: float
     lying_clearance: float  # hip centre above the mattress when supine (pelvis half depth)
     hip_to_head: float  # hip centre to head centre when upright
     stand_hip_height: float
@@ -232,11 +233,31 @@ class BodyGeometry:
             shank=shank,
             ankle_height=ankle,
             seat_clearance=0.077 * s,
+            thigh_radius=0.075 * s,
             lying_clearance=0.112 * s,
             hip_to_head=0.70 * s,
             # Soft knees: the ankle-hip distance is 98.5 % of the leg length (knee ~20 deg).
             stand_hip_height=ankle + 0.985 * (thigh + shank),
         )
+
+
+def edge_seat(geo: BodyGeometry, mattress_top_z: float, edge_distance: float,
+              lowest_hip_z: float) -> tuple[float, float]:
+    """Sitting on the bed's edge with the feet flat on the floor: the hip height (m, world z, at
+    least ``lowest_hip_z``) at which the thighs, sloping down to knees right above the ankles,
+    just rest on the mattress's edge ``edge_distance`` (m) in front of the hips, and the ankles'
+    forward distance from the hips (m). On a high bed a short person's knees are below the hips,
+    and with the hip lower the thighs would be propped up by the edge and the feet held off the
+    floor; the slope follows from the hip height, so this is solved by fixed-point iteration (a
+    contraction: its rate is about ``edge_distance / thigh`` < 1)."""
+    ankle_z = geo.ankle_height + 0.002
+    hip_z = lowest_hip_z
+    for _ in range(50):
+        slope = np.arcsin(np.clip((hip_z - ankle_z - geo.shank) / geo.thigh, -0.99, 0.99))
+        hip_z = mattress_top_z + edge_distance * np.tan(slope) + geo.thigh_radius / np.cos(slope)
+    hip_z = max(float(hip_z), lowest_hip_z)
+    slope = np.arcsin(np.clip((hip_z - ankle_z - geo.shank) / geo.thigh, -0.99, 0.99))
+    return hip_z, float(geo.thigh * np.cos(slope))
 
 
 # ------------------------------------------------------------------------------------------
@@ -302,6 +323,15 @@ def _feet_from_heading(ch: dict, rel_x, half_width, z, toe) -> None:
         x, y = _heading_to_world(ch["px"], ch["py"], ch["yaw"], rel_x, sign * half_width)
         ch[f"{side}ax"], ch[f"{side}ay"], ch[f"{side}az"] = x, y, np.broadcast_to(z, x.shape)
         ch[f"{side}toe"] = np.broadcast_to(toe, x.shape)
+
+
+def _foot_in_heading(st: dict, side: str) -> tuple[float, float, float]:
+    """Forward, outward (away from the midline) and upward offsets (m) of the ``side`` (``"l"``
+    or ``"r"``) ankle target from the pelvis, in the pelvis's heading frame, in state ``st``."""
+    c, s = np.cos(st["yaw"]), np.sin(st["yaw"])
+    dx, dy = st[f"{side}ax"] - st["px"], st[f"{side}ay"] - st["py"]
+    outward = 1.0 if side == "l" else -1.0
+    return c * dx + s * dy, outward * (-s * dx + c * dy), st[f"{side}az"] - st["pz"]
 
 
 def _arms(shoulder_flexion: float, abduction: float, elbow: float, u0: float, u1: float):
@@ -392,12 +422,14 @@ class _Scripter:
 
     def rotate_out(self, st: dict) -> _SegmentScript:
         g = self.geo
-        y_seat = self.y_bed_edge + 0.09 * g.scale
-        rel_end = 0.40 * g.scale
+        y_seat = self.y_bed_edge + 0.05 * g.scale  # hips near the edge, ready to stand
+        z_seat, rel_end = edge_seat(g, layout.MATTRESS_TOP_Z, y_seat - self.y_bed_edge,
+                                    self.z_bed_seat)
         moves = [
             _Move("yaw", np.radians(-90.0), 0.1, 0.9),
             _Move("px", st["px"] + 0.25 * g.scale, 0.1, 0.9),
             _Move("py", y_seat, 0.1, 0.9),
+            _Move("pz", z_seat, 0.5, 1.0),
             _Move("pitch", 0.0, 0.1, 0.9),
             _Move(N.LUMBAR_ROTATION, np.radians(-12.0), 0.0, 0.5),
             _Move(N.LUMBAR_ROTATION, 0.0, 0.5, 1.0),
@@ -405,23 +437,24 @@ class _Scripter:
             *_arms(10.0, 25.0, 25.0, 0.0, 0.4),
             *_arms(5.0, 10.0, 15.0, 0.6, 1.0),
         ]
-        floor_rel = g.ankle_height + 0.002 - self.z_bed_seat
-        # Where the feet are at the start, in the pelvis's heading frame (forward, |lateral|, up):
-        # the script continues from there, so no reference steps at the segment boundary.
-        c, s = np.cos(st["yaw"]), np.sin(st["yaw"])
-        dx, dy = st["lax"] - st["px"], st["lay"] - st["py"]
-        rel0_x, rel0_y = c * dx + s * dy, -s * dx + c * dy
-        rel0_z = st["laz"] - st["pz"]
-        hook_x = 0.72 * g.scale  # knees half bent (about 85 deg): ankles this far before the hips
-        lift = 0.03 * g.scale  # heels carried this far above the mattress while they swing round
+        floor_rel = g.ankle_height + 0.002 - z_seat
+        # Where the feet are at the start, in the pelvis's heading frame: the script continues
+        # from there, so no reference steps at the segment boundary.
+        rel0_x, rel0_y, rel0_z = _foot_in_heading(st, "l")
+        # The heels lift 8 cm (scaled) off the mattress and come to 0.78 m (scaled) in front of
+        # the hips: knees bent ~47 deg, hips flexed <= 125 deg (range 130); more knee flexion
+        # with the feet still above the mattress would need more hip flexion than the joint has.
+        hook_x = 0.78 * g.scale
+        lift = 0.08 * g.scale
 
         def legs(ch, t, T):
             u = t / T
-            # Draw the knees up (heels off the mattress), swing the bent legs round with the
-            # pelvis, then lower the shanks over the bed's edge until the feet stand on the floor
-            # as the turn completes.
+            # Bend the knees, heels off the mattress (u 0-0.4); swing the bent legs round with
+            # the pelvis; from u = 0.35 (the feet pass the edge near u = 0.47) lower the shanks
+            # over the edge, the knees bending to ~85 deg, until the feet stand flat on the floor
+            # below the knees as the turn completes (u = 1).
             bend = minjerk(u / 0.4)
-            lower = minjerk((u - 0.5) / 0.5)
+            lower = minjerk((u - 0.35) / 0.65)
             rel_x = rel0_x + (hook_x - rel0_x) * bend + (rel_end - hook_x) * lower
             rel_z = (rel0_z + lift * minjerk(u / 0.3) * (1.0 - lower)
                      + (floor_rel - rel0_z) * lower)
@@ -452,7 +485,7 @@ class _Scripter:
             _Move(N.NECK_FLEXION, np.radians(5.0), 0.72, 1.0),
             *_arms(5.0, 8.0, 15.0, 0.72, 1.0),
         ]
-        rel0 = 0.40 * g.scale
+        rel0 = _foot_in_heading(st, "l")[0]  # where rotate_out set the feet down
         rel1 = 0.32 * g.scale  # feet drawn back under the knees, ready to stand
 
         def hands_and_feet(ch, t, T):
@@ -608,8 +641,12 @@ def _walk_script(sc: _Scripter, st: dict) -> _SegmentScript:
             fx = np.interp(foot_arc, arc, pts[:, 0])
             fy = np.interp(foot_arc, arc, pts[:, 1])
             fyaw = np.interp(foot_arc, arc, heading_pts)
-            ch[f"{side}ax"] = fx - np.sin(fyaw) * sign * g.hip_half_width
-            ch[f"{side}ay"] = fy + np.cos(fyaw) * sign * g.hip_half_width
+            # The foot leaves its standing width (from the state) during its first swing.
+            s0, s1 = _step_windows(step, n_steps, first)[0][:2]
+            width0 = _foot_in_heading(st, side)[1]
+            width = width0 + (g.hip_half_width - width0) * minjerk((sigma - s0) / (s1 - s0))
+            ch[f"{side}ax"] = fx - np.sin(fyaw) * sign * width
+            ch[f"{side}ay"] = fy + np.cos(fyaw) * sign * width
             ch[f"{side}az"] = g.ankle_height + 0.002 + lift
             ch[f"{side}toe"] = np.radians(10.0) * lift / (0.06 * g.scale)
         return ch

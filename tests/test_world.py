@@ -6,6 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from scipy.ndimage import median_filter
 from scipy.spatial.transform import Rotation
 
 from sim import layout
@@ -54,7 +55,11 @@ def test_whole_scenario_runs_clean(trials, pid, speed):
     for name in ("quat_ws", "gyr", "acc", "pos_w"):
         assert np.all(np.isfinite(getattr(truth, name))), name
     assert np.all(np.isfinite(trial.qpos))
-    assert truth.t[-1] == pytest.approx(plan.duration_s, abs=trial.control_dt)
+    # The whole control intervals of the plan, every physics step of them (exact, in samples:
+    # the plan's last partial interval, 1 to 5 samples, is not run; comparing times with
+    # abs=control_dt failed by float rounding when that remainder was exactly one interval).
+    substeps = round(trial.control_dt / (plan.t[1] - plan.t[0]))
+    assert len(truth) == (len(plan.t) - 1) // substeps * substeps
     assert [s.name for s in trial.segments] == list(SEGMENTS)
     for surface, depth in trial.max_penetration_m.items():
         assert depth <= PENETRATION_TOLERANCE_M[surface], (surface, depth)
@@ -98,6 +103,55 @@ def test_postures_are_the_scenarios(trials, pid, speed):
     pelvis = trial.qpos[-1, root:root + 3]  # ends above the toilet seat
     assert np.linalg.norm(pelvis[:2] - np.array(layout.TOILET_SEAT_XY)) < 0.1
     assert layout.TOILET_SEAT_Z < pelvis[2] < layout.TOILET_SEAT_Z + 0.15
+
+
+def _leg_geom_distances(model, qpos, pairs):
+    """Per qpos row, the distance (m, < 0: penetration) of each (geom, geom) pair."""
+    data = mujoco.MjData(model)
+    ids = [(model.geom(a).id, model.geom(b).id) for a, b in pairs]
+    out = np.zeros((len(qpos), len(ids)))
+    for row, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        out[row] = [mujoco.mj_geomDistance(model, data, a, b, 0.5, None) for a, b in ids]
+    return out
+
+
+@pytest.mark.parametrize(("pid", "speed"), CASES)
+def test_rotate_out_bends_the_knees_and_sets_the_feet_on_the_floor(trials, pid, speed):
+    """Turning to sit on the bed's edge: the knees bend while the legs swing round (not straight
+    legs sticking out over the edge), the feet and shanks stay clear of the mattress and the bed
+    frame once the heels have lifted (first 20 % of the segment), and the feet stand on the floor
+    as the segment ends (simulated posture, forward kinematics of the recorded qpos)."""
+    trial, _, model = trials[pid, speed]
+    span = {s.name: s for s in trial.segments}["rotate_out"]
+    k0 = round((span.start_s + 0.2 * span.duration_s) / trial.control_dt)
+    k_mid = round((span.start_s + 0.5 * span.duration_s) / trial.control_dt)
+    k1 = round(span.end_s / trial.control_dt)
+    knees = [model.jnt_qposadr[model.joint(N.side_joint(s, "knee")).id] for s in N.SIDES]
+    assert np.all(trial.qpos[k_mid, knees] > np.radians(45.0)), np.degrees(trial.qpos[k_mid, knees])
+    legs = [f"{s}_{part}" for s in N.SIDES for part in ("foot", "shank")]
+    clear = _leg_geom_distances(model, trial.qpos[k0:k1 + 1],
+                                [(g, s) for g in legs for s in (N.MATTRESS, N.BED_FRAME)])
+    assert clear.min() > 0.0, clear.min()
+    on_floor = _leg_geom_distances(model, trial.qpos[k1:k1 + 1],
+                                   [(f, N.FLOOR) for f in N.FOOT_GEOMS])
+    assert np.all(np.abs(on_floor) < 0.005), on_floor
+
+
+@pytest.mark.parametrize(("pid", "speed"), CASES)
+def test_specific_force_has_no_spikes(trials, pid, speed):
+    """No jolt at the chest: the truth specific force stays within 5 m/s² of its 0.1 s moving
+    median on every axis (a reference step or an impact in the script shows up here; the get_up
+    -> rotate_out boundary used to give 19-23 m/s²)."""
+    trial, _, model = trials[pid, speed]
+    window = round(0.1 / model.opt.timestep) | 1
+    acc = trial.truth.acc
+    median = median_filter(acc, size=(window, 1), mode="nearest")
+    deviation = np.abs(acc - median).max(axis=1)
+    worst = int(deviation.argmax())
+    assert deviation[worst] < 5.0, (deviation[worst], trial.truth.t[worst],
+                                    trial.segment_names()[worst])
 
 
 @pytest.mark.parametrize("speed", SPEEDS)
