@@ -9,7 +9,8 @@ Methods (``IntegratorConfig.method``):
 
 ``"ros2"`` (default)
     The two-stage, second-order, L-stable Rosenbrock W-method ROS2 (Verwer, Spee, Blom, Hundsdorfer,
-    SIAM J. Sci. Comput. 20, 1999) with ``γ = 1 + 1/√2``.  Its Jacobian is the stiff part only,
+    SIAM J. Sci. Comput. 20, 1999) with ``γ = 1 − 1/√2`` (L-stable like ``1 + 1/√2``, with
+    a 30× smaller error constant).  Its Jacobian is the stiff part only,
     ``∂θ̈/∂θ ≈ −M⁻¹(K̂ + ∂G/∂θ)``, ``∂θ̈/∂θ̇ ≈ −M⁻¹B̂``; a W-method keeps its order with an
     approximate Jacobian, and the stiff K̂, B̂ terms are treated exactly, so it is stable at any
     step.  The ``6×6`` linear system reduces to one ``3×3`` system ``M + γhB̂ + γ²h²(K̂ + ∂G/∂θ)``
@@ -21,14 +22,22 @@ Methods (``IntegratorConfig.method``):
     ``θ⁺ = θ + h θ̇⁺`` (first order; stable; for comparison).
 ``"rk4"``
     Classical explicit Runge-Kutta on the same substep schedule (for comparison: it diverges
-    unless ``max_substep_s`` is below ``2.8/|λ|``).
+    unless ``max_substep_s`` is below ``2.785/|λ|``; near the pitch limit the fastest pole
+    grows like ``1/cos²θy``, e.g. ``|λ| ≈ 2.1e4 s⁻¹`` at 85° with the Table I gains, so RK4
+    needs substeps below 0.13 ms there).
 ``"radau"``
     ``scipy.integrate.solve_ivp(method="Radau")`` on the numpy ``forward_dynamics`` with
     ``radau_rtol``, ``radau_atol``: the reference, about 1000× slower.
 
 Gimbal lock: the consistent model's ``M`` is singular at ``|θy| = π/2``.  After each substep
 ``|θy|`` is clamped to ``pitch_limit_rad`` and an outward pitch rate set to 0 (an inelastic stop);
-the returned flag says that this happened during the interval.  The yaw angle is returned
+the returned flag says that this happened during the interval.  The ``"radau"`` reference
+models the same stop as a unilateral constraint: at the limit it integrates the roll and yaw
+equations with ``θy`` held (``θ̈y = 0``) until the stop's reaction would have to pull, then
+releases.
+
+A non-finite state (an explicit method beyond its stability limit) raises ``FloatingPointError``
+naming the method instead of returning NaN.  The yaw angle is returned
 wrapped into (−π, π]; the spring always acts on the wrapped yaw difference.
 
 ``python -m psm.integrate`` prints the cost per call and the error against Radau.
@@ -339,6 +348,10 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
                 k4t[i] = v1[i]
                 th[i] += h / 6.0 * (k1t[i] + 2.0 * k2t[i] + 2.0 * k3t[i] + k4t[i])
                 v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+        if not math.isfinite(th[0] + th[1] + th[2] + v[0] + v[1] + v[2]):
+            raise FloatingPointError(
+                "psm.integrate: the pendulum state became NaN/inf (an explicit method beyond its "
+                "stability limit); use IntegratorConfig(method='ros2') or a smaller max_substep_s")
         if abs(th[1]) > pitch_limit:
             th[1] = math.copysign(pitch_limit, th[1])
             if v[1] * th[1] > 0.0:
@@ -410,35 +423,91 @@ def _config_array(config: IntegratorConfig) -> np.ndarray:
 
 
 def _integrate_radau(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt, model, config):
-    """Reference: solve_ivp Radau on ``forward_dynamics``; stops at the pitch limit, clamps and
-    continues (terminal event), so the clamp acts at the same instant as in the kernels."""
+    """Reference: solve_ivp Radau on the compiled ``forward_dynamics``, with the pitch stop as a
+    unilateral constraint.
+
+    Free phase: the full 6-state system; a terminal event stops it where ``|θy|`` reaches the
+    limit, and an outward pitch rate is set to 0 there (inelastic stop, as in the kernels).
+    Held phase: ``θy = ±limit``, ``θ̇y = 0``; the roll and yaw rows of ``M θ̈ = f + λ e_y`` are
+    integrated with ``θ̈y = 0``; the stop's reaction ``λ = (M θ̈)_y − f_y`` must push inwards
+    (``sign(θy)·λ ≤ 0``); a terminal event releases the stop when it would have to pull.
+    """
     from scipy.integrate import solve_ivp
+
+    from psm.pendulum import forward_dynamics, mass_matrix
 
     p = _model_array(model)
     args = tuple(np.asarray(a, dtype=np.float64) for a in (theta_m, dtheta_m, K, B, tau))
+    limit = config.pitch_limit_rad
+    tol = dict(method="Radau", rtol=config.radau_rtol, atol=config.radau_atol)
 
-    def rhs(_t, y):
+    def rhs_free(_t, y):
         return np.concatenate([y[3:], acceleration_kernel(y[:3], y[3:], p, *args)])
 
     def pitch_event(_t, y):
-        return config.pitch_limit_rad - abs(y[1])
+        return limit - abs(y[1])
 
     pitch_event.terminal = True
     pitch_event.direction = -1
+
+    def held(y4, side):
+        """(θ, θ̇, θ̈ with θ̈y = 0, reaction λ [N·m]) of the held state y4 = (θx, θz, θ̇x, θ̇z)."""
+        th = np.array([y4[0], side * limit, y4[1]])
+        v = np.array([y4[2], 0.0, y4[3]])
+        mass = mass_matrix(th, model)
+        force = mass @ forward_dynamics(th, v, theta_m=args[0], dtheta_m=args[1], K=args[2],
+                                        B=args[3], tau=args[4], model=model)
+        acc_xz = np.linalg.solve(mass[np.ix_([0, 2], [0, 2])], force[[0, 2]])
+        reaction = mass[1, [0, 2]] @ acc_xz - force[1]
+        return acc_xz, reaction
+
+    def outward(y, side):
+        """Would the free pitch acceleration at the stop push further out?"""
+        acc = acceleration_kernel(np.array([y[0], side * limit, y[2]]),
+                                  np.array([y[3], 0.0, y[5]]), p, *args)
+        return side * acc[1] > 0.0
+
     y = np.concatenate([np.asarray(theta, float), np.asarray(dtheta, float)])
     t, clamped = 0.0, False
+    if abs(y[1]) >= limit:  # starting at (or beyond) the stop
+        y[1] = math.copysign(limit, y[1])
+        if y[4] * y[1] > 0.0:
+            y[4] = 0.0
+        clamped = True
     while t < dt:
-        sol = solve_ivp(rhs, (t, dt), y, method="Radau", rtol=config.radau_rtol,
-                        atol=config.radau_atol, events=pitch_event)
+        side = math.copysign(1.0, y[1])
+        if abs(y[1]) >= limit and y[4] * side >= 0.0 and outward(y, side):
+            def rhs_held(_t, y4, side=side):
+                return np.concatenate([y4[2:], held(y4, side)[0]])
+
+            def release(_t, y4, side=side):
+                return side * held(y4, side)[1]
+
+            release.terminal = True
+            release.direction = 1
+            sol = solve_ivp(rhs_held, (t, dt), y[[0, 2, 3, 5]], events=release, **tol)
+            if sol.status < 0:
+                raise RuntimeError(f"integrate_interval(method='radau'): {sol.message}")
+            y4 = sol.y[:, -1]
+            y = np.array([y4[0], side * limit, y4[1], y4[2], 0.0, y4[3]])
+            t = float(sol.t[-1])
+            if sol.status == 0:
+                break
+            # released: nudge inside the stop so the free phase's event does not refire at once
+            y[1] = side * (limit - 1e-12)
+            continue
+        sol = solve_ivp(rhs_free, (t, dt), y, events=pitch_event, **tol)
         if sol.status < 0:
             raise RuntimeError(f"integrate_interval(method='radau'): {sol.message}")
         y = sol.y[:, -1].copy()
         t = float(sol.t[-1])
         if sol.status == 1:  # hit the pitch limit
             clamped = True
-            y[1] = math.copysign(config.pitch_limit_rad, y[1])
+            y[1] = math.copysign(limit, y[1])
             if y[4] * y[1] > 0.0:
                 y[4] = 0.0
+            if not outward(y, math.copysign(1.0, y[1])):
+                y[1] = math.copysign(limit - 1e-12, y[1])  # bounced off (θ̇y now 0): free
     y[2] = _wrap(y[2])
     return y[:3], y[3:], clamped
 

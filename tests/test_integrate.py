@@ -65,9 +65,12 @@ def test_one_explicit_step_per_sample_diverges():
     K, B = stiff_gains()
     for step in (0.1, 0.005):
         rk4 = IntegratorConfig(method="rk4", first_substep_s=step, max_substep_s=step)
-        theta, _, _ = simulate_held_inputs(rate_hz=10, duration_s=2.0, K=K, B=B,
-                                           model=table1_model(), config=rk4)
-        assert not np.all(np.abs(theta) < 10.0)  # diverged (or NaN)
+        try:
+            theta, _, _ = simulate_held_inputs(rate_hz=10, duration_s=2.0, K=K, B=B,
+                                               model=table1_model(), config=rk4)
+        except FloatingPointError:  # the kernel's report of a non-finite state
+            continue
+        assert not np.all(np.abs(theta) < 10.0)  # diverged without reaching inf
 
 
 def test_radau_method_agrees_with_ros2_on_one_interval():
@@ -86,10 +89,12 @@ def test_radau_method_agrees_with_ros2_on_one_interval():
 @pytest.mark.parametrize("method", ["ros2", "kb_euler", "rk4", "radau"])
 def test_gimbal_lock_clamp_flags(method):
     """θ_m pitch beyond the 85° limit: θy stops at the limit, the flag is raised, nothing is NaN;
-    the same motion with θ_m inside the limit raises no flag."""
+    the same motion with θ_m inside the limit raises no flag.  RK4 is explicit, so it gets a
+    substep inside its stability limit at the stop (0.1 ms < 2.785/|λ(85°)| = 0.13 ms, see
+    ``test_rk4_beyond_its_stability_limit_raises_instead_of_returning_nan``)."""
     model = table1_model()
-    config = IntegratorConfig(method=method, first_substep_s=0.0005,
-                              max_substep_s=0.0005 if method == "rk4" else 0.005)
+    config = IntegratorConfig(method=method, first_substep_s=0.0001 if method == "rk4" else 0.0005,
+                              max_substep_s=0.0001 if method == "rk4" else 0.005)
     K, B = np.array([500.0, 500.0, 1200.0]), np.array([40.0, 40.0, 60.0])
     limit = config.pitch_limit_rad
     for target, expect in ((math.radians(89.0), True), (math.radians(70.0), False)):
@@ -106,6 +111,40 @@ def test_gimbal_lock_clamp_flags(method):
         assert any(flags) == expect
         if expect:
             assert theta[1] == pytest.approx(limit)
+
+
+def _fastest_pole(model, theta, K, B):
+    """|λ|max [1/s] of the linearised pendulum (frozen M, stiffness K + ∂G/∂θ, damping B)."""
+    from psm.pendulum import gravity_stiffness, mass_matrix
+
+    m_inv = np.linalg.inv(mass_matrix(theta, model))
+    jac = np.block([[np.zeros((3, 3)), np.eye(3)],
+                    [-m_inv @ (np.diag(K) + gravity_stiffness(theta, model)),
+                     -m_inv @ np.diag(B)]])
+    return np.abs(np.linalg.eigvals(jac)).max()
+
+
+def test_rk4_beyond_its_stability_limit_raises_instead_of_returning_nan():
+    """Why RK4 needs tiny substeps near gimbal lock: the fastest pole grows like 1/cos²θy, from
+    568 s⁻¹ at 60° to 2.1e4 s⁻¹ at the 85° stop (Table I gains), so RK4's limit
+    h < 2.785/|λ| falls from 4.9 ms to 0.13 ms.  With 0.5 ms substeps it diverges on the way to
+    the stop, and the kernel says so instead of returning NaN; ROS2 at 5 ms does not."""
+    model = table1_model()
+    K, B = np.array([500.0, 500.0, 1200.0]), np.array([40.0, 40.0, 60.0])
+    stop = np.array([0.1, IntegratorConfig().pitch_limit_rad, 0.2])
+    assert 0.1e-3 < 2.785 / _fastest_pole(model, stop, K, B) < 0.5e-3
+    assert 2.785 / _fastest_pole(model, np.array([0.1, math.radians(60.0), 0.2]), K, B) > 4e-3
+    rk4 = IntegratorConfig(method="rk4", first_substep_s=0.0005, max_substep_s=0.0005)
+    theta, dtheta = np.array([0.1, math.radians(60.0), 0.2]), ZERO
+    args = dict(theta_m=np.array([0.1, math.radians(89.0), 0.2]), dtheta_m=ZERO, K=K, B=B,
+                tau=ZERO, dt=0.05, model=model)
+    with pytest.raises(FloatingPointError, match="ros2"):
+        for _ in range(10):
+            theta, dtheta, _ = integrate_interval(theta, dtheta, config=rk4, **args)
+    theta, dtheta = np.array([0.1, math.radians(60.0), 0.2]), ZERO
+    for _ in range(10):
+        theta, dtheta, _ = integrate_interval(theta, dtheta, **args)
+    assert np.all(np.isfinite(theta)) and theta[1] == pytest.approx(stop[1])
 
 
 @pytest.mark.parametrize("variant", ["consistent", "paper"])
