@@ -1,6 +1,6 @@
 """Command line of the PSM.
 
-``python -m psm assess FILE [--format csv|sisfall] [--map MAP] [--out OUT]``
+``python -m psm assess FILE [--format auto|csv|sisfall] [--map MAP] [--out OUT]``
     Run the PSM on a recording; print the share of time at each level and the worst episodes;
     write ``OUT/psm_output.csv`` (one row per sample), ``OUT/psm_assess.png`` and
     ``OUT/summary.json``.
@@ -256,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("assess", help="run the PSM on a recording")
     p.add_argument("file")
-    p.add_argument("--format", choices=FORMATS, default="csv")
+    p.add_argument("--format", choices=("auto", *FORMATS), default="auto",
+                   help="recording format (default auto: SisFall .txt lines or CSV)")
     p.add_argument("--map", help="probability map .npz (default: the packaged map)")
     p.add_argument("--out", help="output directory (default: <file stem>_psm)")
     p.add_argument("--acc-unit", default="m/s^2", help="CSV accelerometer unit: m/s^2 or g")

@@ -233,11 +233,25 @@ def load_sisfall(path: str | os.PathLike, *, remap_axes: bool = True) -> pd.Data
     return frame
 
 
-def load_recording(path: str | os.PathLike, *, fmt: str = "csv", acc_unit: str = "m/s^2",
+def detect_format(path: str | os.PathLike) -> str:
+    """"sisfall" if the first non-empty line is nine integers ending in ';', else "csv"."""
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"recording file {str(path)!r} does not exist")
+    with path.open(errors="replace") as fh:
+        for line in fh:
+            if line.strip():
+                return "sisfall" if _SISFALL_LINE.match(line) else "csv"
+    return "csv"  # empty: load_csv reports it
+
+
+def load_recording(path: str | os.PathLike, *, fmt: str = "auto", acc_unit: str = "m/s^2",
                    gyro_unit: str = "rad/s", on_invalid: str = "error") -> pd.DataFrame:
-    """Dispatch on ``fmt`` ("csv" or "sisfall")."""
+    """Dispatch on ``fmt`` ("auto" (default: :func:`detect_format`), "csv" or "sisfall")."""
+    if fmt == "auto":
+        fmt = detect_format(path)
     if fmt == "sisfall":
         return load_sisfall(path)
     if fmt == "csv":
         return load_csv(path, acc_unit=acc_unit, gyro_unit=gyro_unit, on_invalid=on_invalid)
-    raise RecordingError(f"format={fmt!r}: allowed values are {list(FORMATS)}")
+    raise RecordingError(f"format={fmt!r}: allowed values are {['auto', *FORMATS]}")

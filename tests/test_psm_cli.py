@@ -33,3 +33,27 @@ def test_assess_reports_bad_files(tmp_path, capsys):
     broken.write_bytes(b"nope")
     assert main(["assess", str(good), "--map", str(broken), "--out", str(tmp_path / "o")]) == 2
     assert "corrupt" in capsys.readouterr().err
+
+
+def test_assess_detects_the_format_so_it_needs_no_options(tmp_path, capsys, monkeypatch):
+    """``python -m psm assess FILE`` alone: a SisFall .txt is recognised by its lines, a CSV
+    with extra (non-numeric) columns is read as CSV and the extra columns are ignored."""
+    from psm.default_map import shared_dir
+    from psm.io import detect_format
+
+    lines = "   7,-255, -13,  -1,  -3,  18,  14,-996,  70;\r\n" * 3
+    (tmp_path / "D01_X_R01.txt").write_text(lines)
+    assert detect_format(tmp_path / "D01_X_R01.txt") == "sisfall"
+    rec = violent_swing_recording(rate_hz=50.0, quiet_s=1.0, swing_s=1.0)
+    rec["label"] = "swing"
+    rec["note_id"] = 7
+    rec.to_csv(tmp_path / "extra.csv", index=False)
+    assert detect_format(tmp_path / "extra.csv") == "csv"
+    monkeypatch.chdir(tmp_path)
+    assert main(["assess", "extra.csv"]) == 0
+    assert (tmp_path / "extra_psm" / "summary.json").is_file()
+    shared = shared_dir()
+    if shared is not None:
+        path = shared / "data" / "sisfall" / "SA01" / "D07_SA01_R01.txt"
+        assert main(["assess", str(path)]) == 0
+        assert "2400 samples" in capsys.readouterr().out
