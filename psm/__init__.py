@@ -1,1 +1,71 @@
-"""The Predictive Safety Model (Tafrishi, Ravankar, Hirata). Pure computation: no MuJoCo import."""
+"""The Predictive Safety Model (Tafrishi, Ravankar, Hirata): a reference implementation.
+
+Pure computation on recordings: no MuJoCo import. A *recording* is a pandas DataFrame with
+``t`` [s, strictly increasing], ``acc_x, acc_y, acc_z`` [m/s², specific force, sensor frame],
+``gyr_x, gyr_y, gyr_z`` [rad/s] and optionally ``mag_x, mag_y, mag_z`` [µT]; any other column
+(labels, truth, ...) is ignored. Bad input raises :class:`psm.io.RecordingError` naming the
+column (missing, NaN/inf, non-increasing ``t``, deg/s declared as rad/s, empty).
+
+Run the PSM on a recording (batch) or sample by sample (streaming; same numbers bit for bit)::
+
+    from psm import PSM, PSMParams, Sample, load_default_map
+
+    psm = PSM(rate_hz=100, params=PSMParams(m_b=30.0, l_b=0.25), pmap=load_default_map())
+    out = psm.run(frame)          # one row per sample: t, level_theta, level_omega, E_theta, ...
+    est = psm.step(Sample(t, acc, gyr, mag))   # streaming; mag may be None
+
+``out.level_theta`` / ``out.level_omega`` are categoricals ``high`` / ``medium`` / ``low``
+(paper Eq. Safetyformulationcase); ``out.warmup`` marks the first N_w samples (window filling),
+``out.gap`` the sample after a gap longer than ``PSMParams.max_interval_s`` (state reset).
+:data:`psm.model.COLUMNS` lists every output column with its unit.
+
+Build a probability map from *safe* recordings (paper Section III-B) and use it::
+
+    from psm import build_map_from_recordings, save_map
+
+    pmap = build_map_from_recordings(safe_frames, rate_hz=100, params=params,
+                                     sources=names, provenance="unperturbed trials, p1-p2")
+    save_map(pmap, "map.npz")     # versioned .npz, no pickle; load_map("map.npz")
+
+which is, step by step, ``reduced_variables`` per recording and ``build_probability_map`` on
+the pooled samples::
+
+    tg, w = reduced_variables(frame, rate_hz=100, params=params)   # θ_g rad, ω rad/s
+    pmap = build_probability_map(tg, w, params=params, sources=["trial-1"], provenance="...")
+
+Build and use a map with the same ``PSMParams`` (grid, θ_g and ω readings): ``PSM`` refuses a
+map built otherwise. The packaged default map (``load_default_map``) is INTERIM, from SisFall
+activity recordings (see ``psm.default_map``). ``docs/paper_map.md`` maps every equation and
+line of Algorithm 1 to its function, with each departure from the printed paper and the option
+that restores it. Command line: ``python -m psm assess FILE`` (also ``bench``, ``build-map``,
+``sisfall-report``).
+"""
+
+from .config import PSMParams
+from .default_map import build_map_from_recordings, load_default_map
+from .io import RecordingError, load_recording
+from .model import PSM, Estimate, Sample, reduced_variables
+from .probability_map import (
+    MapFileError,
+    ProbabilityMap,
+    build_probability_map,
+    load_map,
+    save_map,
+)
+
+__all__ = [
+    "PSM",
+    "Estimate",
+    "MapFileError",
+    "PSMParams",
+    "ProbabilityMap",
+    "RecordingError",
+    "Sample",
+    "build_map_from_recordings",
+    "build_probability_map",
+    "load_default_map",
+    "load_map",
+    "load_recording",
+    "reduced_variables",
+    "save_map",
+]

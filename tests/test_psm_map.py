@@ -123,3 +123,32 @@ def test_packaged_default_map_loads_and_states_its_provenance():
     pmap.check_compatible(PSMParams())
     assert "WAIST" in pmap.metadata["provenance"]
     assert all(s.startswith("D") for s in pmap.metadata["sources"])
+
+
+def test_map_from_recording_frames_pools_their_reduced_variables():
+    """The public builder (used by scenarios.build_map) equals reduced_variables +
+    build_probability_map on the pooled samples, ignores extra columns, and a PSM with custom
+    body parameters accepts the map."""
+    from psm import PSM, build_map_from_recordings, reduced_variables
+    from psm.synthetic import static_recording, sway_recording
+
+    params = PSMParams(m_b=30.0, l_b=0.25)
+    frames = [sway_recording(seconds=3.0, rate_hz=50.0, rng=np.random.default_rng(1)),
+              static_recording(seconds=2.0, rate_hz=50.0, pitch=0.4)]
+    frames[0]["label"] = "safe"
+    pmap = build_map_from_recordings(frames, params=params, sources=["sway", "still"],
+                                     provenance="test")
+    pooled = [reduced_variables(f, rate_hz=50.0, params=params) for f in frames]
+    by_hand = build_probability_map(np.concatenate([p[0] for p in pooled]),
+                                    np.concatenate([p[1] for p in pooled]), params=params,
+                                    sources=["sway", "still"], provenance="test")
+    np.testing.assert_array_equal(pmap.counts, by_hand.counts)
+    assert pmap.metadata["n_samples"] == 250 and pmap.metadata["sources"] == ["sway", "still"]
+    # the still recording (θ_g = 0.4 rad, ω = 0) fills node round((0.4 + 1) 33 / 2.5708) = 18, 0
+    assert pmap.counts[18, 0] >= 90
+    out = PSM(rate_hz=50.0, params=params, pmap=pmap).run(frames[1])
+    assert (out["level_theta"] == "high").all()
+    with pytest.raises(ValueError, match="sources"):
+        build_map_from_recordings(frames, params=params, sources=["one"])
+    with pytest.raises(ValueError, match="no recordings"):
+        build_map_from_recordings([], params=params)
