@@ -26,7 +26,7 @@ Two variants, chosen by ``PendulumModel.variant``:
     form).  Use it to reproduce the paper, not as physics: it is not derived from its own energy.
 
 Departures of the consistent model from the printed paper (each one is listed in
-``docs/paper_map_dynamics.md``; ``variant="paper"`` restores the printed form):
+``docs/paper_map.md``; ``variant="paper"`` restores the printed form):
 
 * ``Eq:thepositionofbody``: the bob is ``l_b R e_z`` with a right-handed ``R_x`` (printed y
   component ``+sin θx``; here ``−cos θz sin θx + …``) and yaw moves the bob.
