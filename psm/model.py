@@ -42,6 +42,7 @@ from .algorithm import (
 )
 from .config import PSMParams
 from .integrate import IntegratorConfig, interval_kernel
+from .io import GYRO_RAD_MAX
 from .levels import LEVELS, dft_tables, safety_level, spectral_mean, tracking_errors
 from .orientation import OrientationConfig, OrientationFilter, euler_rates, quat_to_euler_zyx
 from .pendulum import PendulumModel
@@ -460,6 +461,10 @@ class PSM:
             check += mag[0] + mag[1] + mag[2]
         if not math.isfinite(check):
             raise ValueError(f"sample at t={t!r} s has a NaN or infinite value in t/acc/gyr/mag")
+        peak = max(abs(gyr[0]), abs(gyr[1]), abs(gyr[2]))
+        if peak > GYRO_RAD_MAX:
+            raise ValueError(f"sample at t={t!r} s: gyr reaches {peak:.1f}, beyond any gyroscope "
+                             "in rad/s (the values look like deg/s); convert gyr to rad/s")
         dt, reset = self._interval(float(t))
         q, rate = self._orientation.step(gyr, acc, mag, dt)
         st = self.state

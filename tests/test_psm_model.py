@@ -181,3 +181,25 @@ def test_a_populated_block_gives_its_node():
     node = p.theta_g_min + 13 * (p.theta_g_max - p.theta_g_min) / p.n_theta
     assert np.allclose(out["theta_safe"], node) and np.allclose(out["omega_safe"], 0.0)
     assert (out["p_safe"] == 1.0).all()
+
+
+@pytest.mark.parametrize(("change", "match"), [
+    (lambda r: r.drop(columns=["gyr_y"]), "gyr_y"),
+    (lambda r: r.assign(acc_x=np.where(r.index == 12, np.nan, r["acc_x"])), r"'acc_x'.*row 12"),
+    (lambda r: r.assign(gyr_z=np.where(r.index == 5, np.inf, r["gyr_z"])), "gyr_z"),
+    (lambda r: r.assign(t=np.where(r.index == 30, r["t"].shift(1), r["t"])), r"'t'.*row 30"),
+    (lambda r: r.assign(gyr_x=np.degrees(r["gyr_x"]) + 60.0), r"gyr_x.*deg/s"),
+    (lambda r: r.iloc[:0], "empty"),
+])
+def test_run_rejects_bad_recordings_naming_the_column(change, match):
+    from psm.io import RecordingError
+
+    rec = change(sway_recording(seconds=1.0, rate_hz=RATE))
+    with pytest.raises(RecordingError, match=match):
+        PSM(rate_hz=RATE).run(rec)
+
+
+def test_step_rejects_a_gyro_in_deg_per_s():
+    psm = PSM(rate_hz=RATE)
+    with pytest.raises(ValueError, match="deg/s"):
+        psm.step(Sample(0.0, np.array([0, 0, 9.81]), np.array([0.0, 90.0, 0.0])))
