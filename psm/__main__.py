@@ -193,6 +193,16 @@ def cmd_build_map(args: argparse.Namespace) -> int:
     pmap = build_map_from_sisfall(files)
     save_map(pmap, args.out)
     print(f"wrote {args.out}: {pmap.metadata['n_samples']} samples from {len(files)} files")
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .probability_map import plot_probability_map
+
+        fig = plot_probability_map(pmap)
+        figure = Path(args.figure)
+        _atomic_write(figure, lambda p: fig.savefig(p, dpi=120, format="png"))
+        print(f"wrote {figure} (heat map)")
     return 0
 
 
@@ -246,7 +256,9 @@ def cmd_sisfall_report(args: argparse.Namespace) -> int:
     fall_all = share(pmap_all, [p.name for p in falls])
     print(f"leave-one-out ADL: flagged {100 * np.mean(list(loo.values())):.1f}% (per file "
           + ", ".join(f"{k[:3]} {100 * v:.0f}" for k, v in loo.items()) + ")")
-    print(f"falls vs map of all 12 ADL: flagged {100 * np.mean(list(fall_all.values())):.1f}%")
+    print(f"falls vs map of all {len(adl)} ADL: flagged "
+          f"{100 * np.mean(list(fall_all.values())):.1f}%")
+    print("trivial baseline 'always safe': flagged 0.0% of fall and of ADL time")
     return 0
 
 
@@ -275,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("build-map", help="rebuild the interim default map from SisFall ADL")
     p.add_argument("--sisfall-dir", required=True)
     p.add_argument("--out", default=str(Path(__file__).parent / "data" / "default_map.npz"))
+    p.add_argument("--figure", help="also write the map's heat map (PNG) here")
     p.set_defaults(func=cmd_build_map)
     p = sub.add_parser("sisfall-report", help="out-of-sample flagged time on SisFall")
     p.add_argument("--sisfall-dir", required=True)
