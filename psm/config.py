@@ -53,7 +53,7 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     # notes section 1.4: the physically consistent pendulum (default) or the printed M, H, G
     "pendulum_variant": ("consistent", "paper"),
     # notes item 18
-    "error_scaling": ("rms", "printed"),
+    "error_scaling": ("rms", "printed", "window"),
     # notes item 19
     "spectral_band": ("no_dc", "with_dc"),
 }
@@ -104,7 +104,8 @@ class PSMParams:
         pendulum_variant [1.4]: "consistent" (default: the notes' rigid-cylinder model) or
             "paper" (the printed M, H, G, kept to reproduce the paper).
         error_scaling [18]: "rms" (default, A: ‖·‖/√3; the notes show only this makes the
-            Table I thresholds plausible) or "printed" (F, ‖·‖/9).
+            Table I thresholds plausible), "printed" (F, ‖·‖/9) or "window" (the printed 1/n²
+            with n = spectral_window, notes item 18 A).
         spectral_band [19]: "no_dc" (F, f ∈ [1/(N_w T), fs/2]) or "with_dc".
 
     Further numeric choices the paper leaves open:

@@ -2,7 +2,8 @@
 thefrequencytransformfourier and Safetyformulationcase).
 
 * e_q = scale·‖q − q_m‖ (yaw difference wrapped): scale 1/√3 (``error_scaling="rms"``, the
-  per-axis RMS, default) or 1/9 (``"printed"``: the printed 1/n² with n = 3), notes item 18.
+  per-axis RMS, default), 1/9 (``"printed"``: the printed 1/n² with n = 3) or 1/N_w²
+  (``"window"``: n = window length), notes item 18.
 * E_m,q: over a sliding window of the last N_w values of e_q, the one-sided DFT amplitude
   2|X_j|/N_w (|X_j|/N_w at DC and Nyquist), averaged over j = 1..N_w/2 (``no_dc``: the band
   [1/(N_w T), fs/2], F) or j = 0..N_w/2 (``with_dc``), notes item 19. The mean uses

@@ -122,7 +122,7 @@ def test_a_map_built_differently_is_refused():
     {"safe_node": "bilinear"}, {"torque": "moment", "force_vector": "gravity_removed"},
     {"pendulum_variant": "paper"},
     {"force_vector": "with_gravity", "torque_gravity": "twice"},
-    {"error_scaling": "printed", "spectral_band": "with_dc"},
+    {"error_scaling": "printed", "spectral_band": "with_dc"}, {"error_scaling": "window"},
     {"torque": "moment", "force_vector": "with_gravity"},
     {"gain_units": "times_l_b", "gain_probability": "safe", "theta_gs": "theta_safe",
      "eps_p_rule": "one_sample", "force_angle": "literal", "gravity_removal": "constant"},
@@ -203,3 +203,11 @@ def test_step_rejects_a_gyro_in_deg_per_s():
     psm = PSM(rate_hz=RATE)
     with pytest.raises(ValueError, match="deg/s"):
         psm.step(Sample(0.0, np.array([0, 0, 9.81]), np.array([0.0, 90.0, 0.0])))
+
+
+def test_error_scaling_options_scale_e_by_their_factor():
+    rec = sway_recording(seconds=2.0, rate_hz=RATE, rng=np.random.default_rng(10))
+    e = {s: PSM(rate_hz=RATE, params=PSMParams(error_scaling=s)).run(rec)["e_theta"].to_numpy()
+         for s in ("rms", "printed", "window")}
+    np.testing.assert_allclose(e["printed"] * 9.0, e["rms"] * np.sqrt(3.0), rtol=1e-12)
+    np.testing.assert_allclose(e["window"] * 32**2, e["rms"] * np.sqrt(3.0), rtol=1e-12)
