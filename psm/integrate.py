@@ -451,7 +451,8 @@ def _integrate_radau(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt, model, 
     pitch_event.direction = -1
 
     def held(y4, side):
-        """(θ, θ̇, θ̈ with θ̈y = 0, reaction λ [N·m]) of the held state y4 = (θx, θz, θ̇x, θ̇z)."""
+        """(θ̈x, θ̈z) [rad/s²] with θ̈y = 0, and the stop's reaction λ [N·m], of the held state
+        y4 = (θx, θz, θ̇x, θ̇z)."""
         th = np.array([y4[0], side * limit, y4[1]])
         v = np.array([y4[2], 0.0, y4[3]])
         mass = mass_matrix(th, model)
