@@ -310,6 +310,17 @@ class World:
             pos_w=sd[:, s.pos].copy(),
         )
 
+    def truth_rows(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                     np.ndarray]:
+        """(quat_ws, gyr rad/s, acc m/s², pos_w m) of the truth samples ``index`` simulated so far,
+        without copying the rest (for streaming consumers such as ``sim.sensor_stream``)."""
+        index = np.asarray(index, dtype=np.int64)
+        n = self.interval * self.substeps
+        if index.size and (index.min() < 0 or index.max() >= n):
+            raise IndexError(f"truth sample index out of the {n} samples simulated so far")
+        sd, s = self._sensordata[index], self._sensors
+        return sd[..., s.quat], sd[..., s.gyr], sd[..., s.acc], sd[..., s.pos]
+
     def qpos(self) -> np.ndarray:
         """(intervals + 1, nq) generalised positions at the control-interval boundaries (for
         rendering): row ``k`` is the state at ``t = k * control_dt``."""
