@@ -1,0 +1,473 @@
+"""``python -m scenarios.sweep``: PSM and sensor variants side by side on the same simulated trials.
+
+    python -m scenarios.sweep --quick --horizon 2,3,5 --eps-em 0.018,0.022 --out sweep-out
+    python -m scenarios.sweep --config sweep.toml --workers 2
+
+Simulate once, judge many times (DESIGN.md section 9):
+
+1. **Validate** every variant (``scenarios.variants``) and the trial selection, and make sure a
+   probability map exists for every bin size, before anything is simulated.
+2. **Record**: each selected trial (``sim.trial.simulate_trial``) is simulated once and recorded
+   through every sensor variant the sweep needs (``sim.recording.record``), stored with
+   ``sim.recording.write_recording`` under ``CACHE/recordings``.
+3. **Judge**: each PSM variant runs over each stored recording (``psm.model.PSM.run``, the
+   participant's m_b and l_b, the rest from the variant) and is scored **only** by
+   ``scenarios.evaluation`` (``psm_flags``, ``score_trial``), so the Table I variant gives the
+   benchmark's numbers on the same trials. The baselines ``always_safe`` and
+   ``bourke_lyons_2008`` (``scenarios.baselines``) are scored on every sensor variant beside them.
+   Each (variant, trial) result is cached under ``CACHE/results/<hash>.json``, the hash covering
+   the PSM variant, the trial key, the resolved sensor configuration, the map and the package
+   version: re-running with one more variant computes only that variant's rows. Recordings are
+   cached the same way (trial key, sensor configuration, package version). After changing the
+   simulator's code without changing the package version, delete the cache.
+4. **Report** (``scenarios.sweep_report``): ``results.parquet`` and ``results.csv`` (one row per
+   variant x trial x constraint), ``summary.md`` (variants ranked by balanced accuracy) and the
+   figures ``tradeoff.png`` and ``success_vs_horizon.png``. Every file is written atomically.
+
+Both stages run on ``scenarios.executors.run_tasks`` (``--workers`` local processes or
+``--scheduler`` for a Dask cluster); results do not depend on the executor.
+
+Trials: ``--participants`` x ``--speeds`` x ``--trials`` repetitions, each perturbed, clean or
+both (``--perturb``), with keys ``TrialKey(participant, speed, seed, trial, perturb)``; the
+clean and the perturbed trial of one repetition share their motion (the clean one is the
+perturbed one's twin). ``--quick``: p1, fast, 2 repetitions, both (4 trials).
+
+Maps: a bin size whose grid equals the packaged default map's (Table I: 0.03 -> 34 x 34 nodes)
+uses that map, like the benchmark. Another bin size gets a map rebuilt from the *same sources*
+(the default map's SisFall ADL recordings, ``psm.default_map``) at that grid, cached under
+``CACHE/maps``; rebuilding at 0.03 reproduces the packaged map exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from psm.config import PSMParams
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+from psm.io import nominal_rate_hz
+from psm.model import PSM
+from scenarios.baselines import BASELINES, BaselineConfig
+from scenarios.dataset import atomic_write_bytes
+from scenarios.evaluation import EVENT_GRACE_S, psm_flags, same_flags, score_trial
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.variants import (
+    AXES,
+    Variant,
+    VariantError,
+    stable_hash,
+    grid,
+    make_variant,
+    parse_axis,
+    unique,
+)
+from sim.motions import SPEEDS
+from sim.participants import PARTICIPANTS
+from sim.recording import package_version, read_recording, record, write_recording
+from sim.trial import TrialKey, simulate_trial
+
+SWEEP_BASELINES: tuple[str, ...] = ("always_safe", "bourke_lyons_2008")
+PERTURB_CHOICES: dict[str, tuple[bool, ...]] = {"both": (False, True), "yes": (True,),
+                                                "no": (False,)}
+RESULT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class TrialSelection:
+    """Which trials a sweep judges (see the module docstring)."""
+
+    participants: tuple[str, ...] = tuple(PARTICIPANTS)
+    speeds: tuple[str, ...] = SPEEDS
+    trials: int = 2
+    seed: int = 0
+    perturb: str = "both"
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("participants", PARTICIPANTS), ("speeds", SPEEDS)):
+            values = getattr(self, name)
+            bad = [v for v in values if v not in allowed]
+            if bad or not values:
+                raise ValueError(f"--{name}: unknown {bad or 'empty list'}; allowed: "
+                                 f"{', '.join(allowed)}")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"--trials: must be a positive integer, got {self.trials!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"--seed: must be a non-negative integer, got {self.seed!r}")
+        if self.perturb not in PERTURB_CHOICES:
+            raise ValueError(f"--perturb: must be one of {', '.join(PERTURB_CHOICES)}, "
+                             f"got {self.perturb!r}")
+
+    def keys(self) -> list[TrialKey]:
+        return [TrialKey(participant=p, speed=s, seed=self.seed, trial=i, perturb=flag)
+                for p in self.participants for s in self.speeds for i in range(self.trials)
+                for flag in PERTURB_CHOICES[self.perturb]]
+
+
+QUICK_TRIALS = TrialSelection(participants=("p1",), speeds=("fast",), trials=2, perturb="both")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A whole sweep: variants (validated), trials, where to write, where to run."""
+
+    variants: tuple[Variant, ...]
+    trials: TrialSelection
+    out: Path
+    cache: Path
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep did: the tidy results and how much it had to compute."""
+
+    results: pd.DataFrame
+    recordings_made: int
+    results_computed: int
+    results_cached: int
+
+
+# -- maps ------------------------------------------------------------------------------------
+
+
+def map_path(bins: float, cache: Path) -> Path | None:
+    """The map for bin size ``bins``: None (the packaged default) when its grid matches,
+    otherwise a map rebuilt from the default map's sources, made now if not cached."""
+    from psm.default_map import build_map_from_sisfall, load_default_map, shared_dir
+    from psm.probability_map import load_map, save_map
+
+    default = load_default_map()
+    params = PSMParams(eps_theta=bins, eps_omega=bins)
+    if (params.n_theta, params.m_omega) == (default.n_theta, default.m_omega):
+        return None
+    path = cache / "maps" / f"map-{stable_hash({'bins': bins, 'sources': default.metadata['sources'], 'version': package_version()})[:16]}.npz"  # noqa: E501
+    if path.is_file():
+        load_map(path).check_compatible(params)
+        return path
+    root = shared_dir()
+    if root is None:
+        raise VariantError(f"bins: {bins:g} needs a map built at its grid from the default map's "
+                           "SisFall sources, but no shared/data/sisfall folder was found (set "
+                           "PSM_SHARED_DIR)")
+    files = [root / "data" / "sisfall" / name.split("_")[1] / name
+             for name in default.metadata["sources"]]
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        raise VariantError(f"bins: {bins:g} needs the default map's sources; missing {missing[0]}")
+    pmap = build_map_from_sisfall(files, params=params, provenance=(
+        f"scenarios.sweep: the default map's sources rebuilt at bins={bins:g} "
+        f"({params.n_theta + 1} x {params.m_omega + 1} nodes)"))
+    save_map(pmap, path)
+    return path
+
+
+# -- tasks -----------------------------------------------------------------------------------
+
+
+def recording_id(key: TrialKey, variant: Variant) -> str:
+    """Hash of what a recording is made of: the trial key, the sensor, the package version."""
+    return stable_hash({"key": key.to_dict(), "sensor": variant.sensor.config_hash(),
+                  "version": package_version()})
+
+
+def recording_path(key: TrialKey, variant: Variant, cache: Path) -> Path:
+    return cache / "recordings" / f"{key.name()}-{recording_id(key, variant)[:16]}.parquet"
+
+
+@dataclass(frozen=True)
+class RecordTask:
+    """Simulate ``key`` once and record it through each (path, variant) sensor."""
+
+    key: TrialKey
+    outputs: tuple[tuple[str, Variant], ...]
+
+
+def record_task(task: RecordTask) -> int:
+    """Run a :class:`RecordTask` (module level: picklable); returns recordings written."""
+    trial = simulate_trial(task.key)
+    for path, variant in task.outputs:
+        write_recording(path, record(trial, variant.sensor.config()))
+    return len(task.outputs)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One result to compute on a recording: a PSM variant, or a baseline (``variant`` None)."""
+
+    result_hash: str
+    variant: Variant
+    baseline: str | None = None
+    map_path: str | None = None
+
+
+@dataclass(frozen=True)
+class ScoreTask:
+    recording: str
+    jobs: tuple[Job, ...]
+
+
+def run_psm(frame: pd.DataFrame, metadata: dict, variant: Variant, pmap=None) -> pd.DataFrame:
+    """The PSM of ``variant`` on one recording: the participant's m_b and l_b (DESIGN.md
+    section 2), the recording's nominal rate (``psm.io.nominal_rate_hz``, as ``python -m psm
+    assess``), the packaged map unless ``pmap`` is given."""
+    body = metadata["participant"]
+    params = variant.psm.params(m_b=body["m_b"], l_b=body["l_b"])
+    psm = PSM(rate_hz=nominal_rate_hz(frame["t"].to_numpy()), params=params, pmap=pmap,
+              orientation=variant.psm.orientation_config())
+    return psm.run(frame)
+
+
+def _baseline_scored(n: int) -> np.ndarray:
+    # The frames the Table I PSM scores on a recording without gaps: after its error window.
+    scored = np.zeros(n, dtype=bool)
+    scored[PSMParams().spectral_window - 1:] = True
+    return scored
+
+
+def score_task(task: ScoreTask) -> list[tuple[str, list[dict]]]:
+    """Run a :class:`ScoreTask`; returns (result hash, tidy rows) per job."""
+    from psm.probability_map import load_map
+
+    rec = read_recording(task.recording)
+    frame, meta = rec.frame, rec.metadata
+    out = []
+    for job in task.jobs:
+        if job.baseline is None:
+            pmap = load_map(job.map_path) if job.map_path else None
+            flags, scored = psm_flags(run_psm(frame, meta, job.variant, pmap))
+            score = score_trial(frame, meta, flags, scored, detector="psm")
+            columns = job.variant.columns()
+        else:
+            flagged = BASELINES[job.baseline](frame, BaselineConfig())
+            score = score_trial(frame, meta, same_flags(flagged), _baseline_scored(len(frame)),
+                                detector=job.baseline)
+            columns = {**{k: None for k in job.variant.columns()},
+                       "variant": f"{job.baseline} @ {job.variant.sensor.label()}",
+                       "sensor": job.variant.sensor.sensor, "rate_hz": job.variant.sensor.rate_hz}
+        rows = [{**columns, **row, "recording": Path(task.recording).name,
+                 "result_hash": job.result_hash} for row in score.rows()]
+        out.append((job.result_hash, rows))
+    return out
+
+
+def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None
+                ) -> str:
+    what = {"recording": recording, "version": package_version(), "format": RESULT_VERSION,
+            "grace_s": EVENT_GRACE_S}
+    if baseline is None:
+        what.update(psm=variant.psm.to_dict(), map=map_id)
+    else:
+        what.update(baseline=baseline)
+    return stable_hash(what)
+
+
+# -- the sweep -------------------------------------------------------------------------------
+
+
+def _baseline_variants(variants: Sequence[Variant]) -> list[Variant]:
+    """One representative variant per distinct sensor configuration (for the baselines)."""
+    seen: dict[str, Variant] = {}
+    for v in variants:
+        seen.setdefault(v.sensor.config_hash(), v)
+    return list(seen.values())
+
+
+def run_sweep(config: SweepConfig) -> SweepOutcome:
+    """Run ``config`` (see the module docstring); writes nothing but the cache and
+    :func:`write_outputs` does the rest."""
+    cache = config.cache
+    keys = config.trials.keys()
+    variants = list(config.variants)
+    maps = {b: map_path(b, cache) for b in sorted({v.psm.bins for v in variants})}
+
+    # 2. recordings
+    outputs: dict[TrialKey, dict[str, Variant]] = {}
+    for key in keys:
+        for v in _baseline_variants(variants):
+            path = recording_path(key, v, cache)
+            if not path.is_file():
+                outputs.setdefault(key, {})[str(path)] = v
+    (cache / "recordings").mkdir(parents=True, exist_ok=True)
+    record_tasks = [RecordTask(k, tuple(o.items())) for k, o in outputs.items()]
+    made = run_tasks(record_task, record_tasks, executor=config.executor,
+                     progress="simulating" if config.progress else None)
+
+    # 3. results
+    results_dir = cache / "results"
+    results_dir.mkdir(parents=True, exist_ok=True)
+    order: list[str] = []
+    todo: dict[str, list[Job]] = {}
+    for key in keys:
+        for v in variants:
+            rec = str(recording_path(key, v, cache))
+            rid = recording_id(key, v)
+            mp = maps[v.psm.bins]
+            h = result_hash(rid, v, None, None if mp is None else mp.name)
+            order.append(h)
+            if not (results_dir / f"{h}.json").is_file():
+                todo.setdefault(rec, []).append(Job(h, v, None, None if mp is None else str(mp)))
+        for v in _baseline_variants(variants):
+            rec, rid = str(recording_path(key, v, cache)), recording_id(key, v)
+            for name in SWEEP_BASELINES:
+                h = result_hash(rid, v, name, None)
+                order.append(h)
+                if not (results_dir / f"{h}.json").is_file():
+                    todo.setdefault(rec, []).append(Job(h, v, name))
+    # a hash listed twice (e.g. two names of one sensor configuration) is computed once
+    for rec, jobs in todo.items():
+        todo[rec] = list({j.result_hash: j for j in jobs}.values())
+    score_tasks = [ScoreTask(rec, tuple(jobs)) for rec, jobs in todo.items()]
+
+    def save(_: int, results: list[tuple[str, list[dict]]]) -> None:
+        for h, rows in results:
+            atomic_write_bytes(results_dir / f"{h}.json",
+                               json.dumps(rows, sort_keys=True).encode("utf-8"))
+
+    run_tasks(score_task, score_tasks, executor=config.executor, on_result=save,
+              progress="judging" if config.progress else None)
+    computed = sum(len(t.jobs) for t in score_tasks)
+    order = list(dict.fromkeys(order))
+    rows = [row for h in order
+            for row in json.loads((results_dir / f"{h}.json").read_text("utf-8"))]
+    return SweepOutcome(results=pd.DataFrame(rows), recordings_made=int(sum(made)),
+                        results_computed=computed, results_cached=len(order) - computed)
+
+
+# -- command line ----------------------------------------------------------------------------
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m scenarios.sweep",
+        description="PSM and sensor variants on the same simulated trials (simulate once, "
+                    "judge many times; results cached per (variant, trial)).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--config", type=Path, help="TOML file with [trials], [grid] and "
+                   "[[variants]] tables (command-line values override [grid] axes)")
+    g = p.add_argument_group("variant axes (comma-separated values; the grid is their product)")
+    g.add_argument("--horizon", help="safest-neighbour block side, map nodes (integer >= 2; "
+                   "Table I: 2)")
+    g.add_argument("--eps-em", dest="eps_em", help="E_m threshold high/medium (Table I: 0.022)")
+    g.add_argument("--eps-ec", dest="eps_ec", help="E_m threshold medium/low (Table I: 0.035)")
+    g.add_argument("--bins", help="map accuracy range eps_theta = eps_omega (Table I: 0.03)")
+    g.add_argument("--filter", help="low-pass filter: causal, zerophase (default causal)")
+    g.add_argument("--orientation", help="orientation filter: vqf, imufusion (default vqf)")
+    g.add_argument("--sensor", help="BNO055 preset(s) of the recordings (default bno055)")
+    g.add_argument("--rate", help="sensor link rate, Hz, <= 100: 100 streams every sample, "
+                   "less polls at exactly that rate (default: the preset's link)")
+    t = p.add_argument_group("trials")
+    t.add_argument("--participants", type=_csv, help="comma-separated ids (default all)")
+    t.add_argument("--speeds", type=_csv, help="comma-separated speeds (default all)")
+    t.add_argument("--trials", type=int, help="repetitions per participant x speed (default 2)")
+    t.add_argument("--seed", type=int, help="base seed (default 0)")
+    t.add_argument("--perturb", choices=tuple(PERTURB_CHOICES),
+                   help="perturbed trials, clean ones or both (default both)")
+    t.add_argument("--quick", action="store_true",
+                   help="small trial set: p1, fast, 2 repetitions, both (under two minutes)")
+    p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output folder")
+    p.add_argument("--cache", type=Path, help="cache folder (default OUT/cache)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786)")
+    return p
+
+
+def _load_toml(path: Path) -> dict:
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise VariantError(f"--config: {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise VariantError(f"--config: {str(path)!r} is not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - {"trials", "grid", "variants"})
+    if unknown:
+        raise VariantError(f"--config: unknown table(s) {unknown}; allowed: trials, grid, "
+                           "variants")
+    return data
+
+
+def config_from_args(args: argparse.Namespace) -> SweepConfig:
+    """Resolve and validate everything (no simulation yet)."""
+    data = _load_toml(args.config) if args.config else {}
+    axes: dict[str, list] = {}
+    for axis, values in data.get("grid", {}).items():
+        axes[axis] = parse_axis(axis, values if isinstance(values, list) else [values])
+    for axis in AXES:
+        text = getattr(args, axis)
+        if text is not None:
+            axes[axis] = parse_axis(axis, text)
+    variants = grid(axes)
+    for i, entry in enumerate(data.get("variants", [])):
+        if not isinstance(entry, dict):
+            raise VariantError(f"--config: variants[{i}] must be a table")
+        unknown = sorted(set(entry) - set(AXES))
+        if unknown:
+            raise VariantError(f"--config: variants[{i}]: unknown variant name(s) {unknown}; "
+                               f"allowed: {', '.join(AXES)}")
+        variants.append(make_variant({k: parse_axis(k, [v])[0] for k, v in entry.items()}))
+    table = data.get("trials", {})
+    unknown = sorted(set(table) - {"participants", "speeds", "trials", "seed", "perturb"})
+    if unknown:
+        raise VariantError(f"--config: [trials] has unknown key(s) {unknown}")
+    base = QUICK_TRIALS if args.quick else TrialSelection()
+    chosen = {
+        "participants": tuple(table.get("participants", base.participants)),
+        "speeds": tuple(table.get("speeds", base.speeds)),
+        "trials": table.get("trials", base.trials),
+        "seed": table.get("seed", base.seed),
+        "perturb": table.get("perturb", base.perturb),
+    }
+    for name in chosen:
+        value = getattr(args, name)
+        if value is not None:
+            chosen[name] = value
+    trials = TrialSelection(**chosen)
+    executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
+    cache = args.cache or args.out / "cache"
+    return SweepConfig(variants=tuple(unique(variants)), trials=trials, out=args.out,
+                       cache=cache, executor=executor)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from scenarios.sweep_report import write_outputs
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args)
+        # maps are made (or found) before any simulation, so a missing source fails early
+        for bins in sorted({v.psm.bins for v in config.variants}):
+            map_path(bins, config.cache)
+    except (VariantError, ValueError) as exc:
+        parser.error(str(exc))
+    try:
+        outcome = run_sweep(config)
+    except SchedulerUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = write_outputs(outcome.results, config)
+    print(summary)
+    print(f"{len(config.variants)} variant(s) x {len(config.trials.keys())} trial(s): "
+          f"{outcome.recordings_made} recording(s) made, {outcome.results_computed} result(s) "
+          f"computed, {outcome.results_cached} from the cache; wrote {config.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,236 @@
+"""The sweep's outputs: pooled scores per variant, ``summary.md``, tables and figures.
+
+Aggregation over a variant's trials (the same for every variant and baseline):
+
+* **success %**: mean over trials of each trial's success % (the paper's Table II number);
+* **sensitivity, specificity, balanced accuracy**: from the confusion counts pooled over trials
+  (frames of all trials together), per constraint; missing ("n/a") when no scored frame is unsafe
+  (or none safe), never 0 or 100;
+* **event detection %**: detected stumbles / injected stumbles; **latency**: median over detected
+  stumbles, s, from onset to the first flag (``scenarios.evaluation``);
+* **false alarms per hour**: flagged episodes per hour on the unperturbed trials, pooled by
+  duration.
+
+Variants are ranked by the mean of the two constraints' balanced accuracies (variants where it is
+undefined last, then by mean specificity).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from scenarios.dataset import atomic_write_bytes
+from scenarios.evaluation import CONSTRAINTS
+
+CONSTRAINT_NAMES = tuple(CONSTRAINTS)
+
+
+def _ratio(num: float, den: float) -> float | None:
+    return num / den if den else None
+
+
+def _latencies(series: pd.Series) -> list[float]:
+    out = []
+    for text in series.dropna():
+        out += [float(v) for v in str(text).split(";") if v != ""]
+    return out
+
+
+def summarise(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per variant (and baseline), pooled over its trials; ranked (column ``rank``)."""
+    rows = []
+    for name, grp in results.groupby("variant", sort=False):
+        row: dict = {"variant": name, "detector": grp["detector"].iloc[0]}
+        for col in ("horizon", "eps_em", "eps_ec", "bins", "filter", "orientation", "sensor",
+                    "rate_hz"):
+            row[col] = grp[col].iloc[0]
+        bas, specs = [], []
+        for q in CONSTRAINT_NAMES:
+            g = grp[grp["constraint"] == q]
+            tp, fn = g["true_positive"].sum(), g["false_negative"].sum()
+            tn, fp = g["true_negative"].sum(), g["false_positive"].sum()
+            sens, spec = _ratio(tp, tp + fn), _ratio(tn, tn + fp)
+            ba = (sens + spec) / 2 if sens is not None and spec is not None else None
+            row[f"success_{q}"] = float(g["success_percent"].mean())
+            row[f"sensitivity_{q}"] = sens
+            row[f"specificity_{q}"] = spec
+            row[f"balanced_accuracy_{q}"] = ba
+            bas.append(ba)
+            specs.append(spec)
+        row["balanced_accuracy"] = (float(np.mean(bas)) if all(b is not None for b in bas)
+                                    else None)
+        one = grp[grp["constraint"] == CONSTRAINT_NAMES[0]]
+        n_events = int(one["n_events"].sum())
+        row["n_trials"] = len(one)
+        row["n_events"] = n_events
+        row["event_detection"] = _ratio(float(one["detected_events"].sum()), n_events)
+        lat = _latencies(one["latency_s"])
+        row["latency_s"] = float(np.median(lat)) if lat else None
+        clean = one[one["false_alarms_per_hour"].notna()]
+        hours = clean["duration_s"].sum() / 3600.0
+        row["false_alarms_per_hour"] = (
+            float((clean["false_alarms_per_hour"] * clean["duration_s"] / 3600.0).sum() / hours)
+            if hours > 0 else None)
+        row["_spec"] = float(np.mean([s for s in specs if s is not None])) if any(
+            s is not None for s in specs) else -1.0
+        rows.append(row)
+    summary = pd.DataFrame(rows)
+    key = summary["balanced_accuracy"].astype(float).fillna(-1.0)
+    summary = summary.assign(_key=key).sort_values(["_key", "_spec"], ascending=False,
+                                                   kind="stable")
+    summary = summary.drop(columns=["_key", "_spec"]).reset_index(drop=True)
+    summary.insert(0, "rank", np.arange(1, len(summary) + 1))
+    return summary
+
+
+def _fmt(value, digits: int = 3, scale: float = 1.0) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value * scale:.{digits}f}"
+
+
+def summary_table(summary: pd.DataFrame) -> str:
+    """The ranking as a Markdown table."""
+    head = ("| # | variant | BA θ | BA ω | success θ % | success ω % | sens θ | sens ω | "
+            "spec θ | spec ω | events % | latency s | FA/h |")
+    lines = [head, "|" + "---|" * 13]
+    for r in summary.itertuples(index=False):
+        lines.append(
+            f"| {r.rank} | {r.variant} | {_fmt(r.balanced_accuracy_orientation)} | "
+            f"{_fmt(r.balanced_accuracy_velocity)} | {_fmt(r.success_orientation, 1)} | "
+            f"{_fmt(r.success_velocity, 1)} | {_fmt(r.sensitivity_orientation)} | "
+            f"{_fmt(r.sensitivity_velocity)} | {_fmt(r.specificity_orientation)} | "
+            f"{_fmt(r.specificity_velocity)} | {_fmt(r.event_detection, 0, 100)} | "
+            f"{_fmt(r.latency_s, 2)} | {_fmt(r.false_alarms_per_hour, 0)} |")
+    return "\n".join(lines)
+
+
+def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: str) -> str:
+    n_unsafe = {q: int(results[(results["constraint"] == q)
+                               & (results["detector"] == "psm")]["true_positive"].sum()
+                       + results[(results["constraint"] == q)
+                                 & (results["detector"] == "psm")]["false_negative"].sum())
+                for q in CONSTRAINT_NAMES}
+    return "\n".join([
+        "# Sweep summary",
+        "",
+        f"Trials: {trials_text}. Ranked by the mean balanced accuracy (BA) of the two "
+        "constraints (θ: orientation, ω: angular velocity), pooled over trials; success % is "
+        "the mean per-trial success (the paper's Table II number); events % = stumbles "
+        "detected; latency = median from onset; FA/h = false alarms per hour on unperturbed "
+        "trials. `always_safe` and `bourke_lyons_2008` are baselines on the same recordings. "
+        "n/a: undefined (no unsafe frame scored).",
+        "",
+        summary_table(summary),
+        "",
+        f"Unsafe scored frames per PSM variant and constraint (all variants see the same "
+        f"labels): {n_unsafe}.",
+        "",
+    ])
+
+
+def plot_tradeoff(summary: pd.DataFrame, path: Path) -> None:
+    """Detection vs false alarms across thresholds: events detected % against FA/h (left) and
+    pooled frame sensitivity against 1 - specificity (right), one point per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    psm = summary[summary["detector"] == "psm"]
+    base = summary[summary["detector"] != "psm"]
+    for (h, grp) in psm.groupby("horizon", sort=True):
+        grp = grp.sort_values(["eps_em", "eps_ec"])
+        fa = grp["false_alarms_per_hour"].astype(float)
+        det = 100 * grp["event_detection"].astype(float)
+        axes[0].plot(fa, det, "o-", label=f"PSM horizon {int(h)}")
+        for x, y, em, ec in zip(fa, det, grp["eps_em"], grp["eps_ec"], strict=True):
+            axes[0].annotate(f"{em:g}/{ec:g}", (x, y), fontsize=7, xytext=(3, 3),
+                             textcoords="offset points")
+        for q, marker in (("orientation", "o"), ("velocity", "s")):
+            sens = grp[f"sensitivity_{q}"].astype(float)
+            fpr = 1 - grp[f"specificity_{q}"].astype(float)
+            axes[1].plot(fpr, sens, marker, linestyle="-",
+                         label=f"horizon {int(h)}, {q}")
+    for r in base.itertuples(index=False):
+        axes[0].plot(r.false_alarms_per_hour if r.false_alarms_per_hour is not None else np.nan,
+                     100 * (r.event_detection or 0.0), "kx")
+        axes[0].annotate(r.variant.split(" @ ")[0], (r.false_alarms_per_hour or 0.0,
+                                                     100 * (r.event_detection or 0.0)),
+                         fontsize=7, xytext=(3, -9), textcoords="offset points")
+    axes[0].set_xlabel("false alarms per hour (unperturbed trials)")
+    axes[0].set_ylabel("stumbles detected (%)")
+    axes[0].set_title("Event detection vs false alarms (labels: ε_em/ε_ec)")
+    axes[1].plot([0, 1], [0, 1], "k:", lw=0.8)
+    axes[1].set_xlabel("1 − specificity (pooled frames)")
+    axes[1].set_ylabel("sensitivity (pooled frames)")
+    axes[1].set_title("Frame-level trade-off")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    _save(fig, path)
+
+
+def plot_success_vs_horizon(summary: pd.DataFrame, path: Path) -> None:
+    """Mean success % against the horizon, per constraint, one line per setting of the other
+    axes; the always-safe baseline dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True, sharey=True)
+    psm = summary[summary["detector"] == "psm"].copy()
+    others = [c for c in ("eps_em", "eps_ec", "bins", "filter", "orientation", "sensor",
+                          "rate_hz") if psm[c].nunique(dropna=False) > 1]
+    for ax, q in zip(axes, CONSTRAINT_NAMES, strict=True):
+        groups = psm.groupby(others, dropna=False, sort=True) if others else [((), psm)]
+        for label, grp in groups:
+            grp = grp.sort_values("horizon")
+            text = ", ".join(f"{c}={v}" for c, v in zip(others, np.atleast_1d(label),
+                                                           strict=False)) or "PSM"
+            ax.plot(grp["horizon"].astype(int), grp[f"success_{q}"], "o-", label=text)
+        for r in summary[summary["detector"] == "always_safe"].itertuples(index=False):
+            ax.axhline(getattr(r, f"success_{q}"), color="k", ls="--", lw=0.8,
+                       label=r.variant)
+        ax.set_xlabel("horizon (map nodes)")
+        ax.set_title(f"success % ({q})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("mean success per trial (%)")
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def write_outputs(results: pd.DataFrame, config) -> str:
+    """Write results.parquet/.csv, summary.md and the figures into ``config.out``; returns the
+    summary's Markdown."""
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    results.to_parquet(buf, index=False)
+    atomic_write_bytes(out / "results.parquet", buf.getvalue())
+    atomic_write_bytes(out / "results.csv", results.to_csv(index=False).encode("utf-8"))
+    summary = summarise(results)
+    t = config.trials
+    text = (f"{', '.join(t.participants)} x {', '.join(t.speeds)} x {t.trials} repetition(s), "
+            f"perturb={t.perturb}, seed {t.seed} ({len(t.keys())} trials)")
+    md = summary_markdown(summary, results, text)
+    atomic_write_bytes(out / "summary.md", md.encode("utf-8"))
+    plot_tradeoff(summary, out / "tradeoff.png")
+    plot_success_vs_horizon(summary, out / "success_vs_horizon.png")
+    return md

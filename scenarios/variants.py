@@ -1,0 +1,232 @@
+"""Variants of the PSM and of the sensor for ``scenarios.sweep``: names, validation, grids, hashes.
+
+A :class:`Variant` is one point of a sweep: a :class:`SensorVariant` (which recording the PSM
+sees; a new one needs a new recording of the same simulated trial) and a :class:`PSMVariant` (how
+the PSM judges it; runs over an existing recording). Every axis a user can sweep, with the field
+it sets:
+
+==============  ===========================================  ============================
+axis            sets                                         allowed values
+==============  ===========================================  ============================
+``horizon``     ``PSMParams.horizon`` (map nodes)            integer >= 2 (Table I: 2)
+``eps_em``      ``PSMParams.eps_em`` (high/medium threshold)  > 0, < eps_ec (Table I: 0.022)
+``eps_ec``      ``PSMParams.eps_ec`` (medium/low threshold)   > eps_em (Table I: 0.035)
+``bins``        ``PSMParams.eps_theta`` and ``eps_omega``      > 0 (Table I: 0.03); a grid
+                                                             other than the default map's
+                                                             needs a map built for it
+``filter``      ``PSMParams.filter_mode``                    ``causal``, ``zerophase``
+``orientation`` ``psm.orientation.OrientationConfig.filter`` ``vqf``, ``imufusion``
+``sensor``      the BNO055 preset of the recording           ``sim.bno055.PRESET_NAMES``
+``rate``        the link rate of the recording, Hz           see :class:`SensorVariant`
+==============  ===========================================  ============================
+
+Every value is checked here, before anything is simulated, with a one-line error naming the axis
+(:class:`VariantError`). Axes not given keep the benchmark's defaults (Table I, ``bno055``), so
+the default variant *is* the benchmark's PSM.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from psm.config import PSMParams
+from psm.orientation import FILTERS, OrientationConfig
+from sim.bno055 import PRESET_NAMES, SensorConfig, config_to_dict, preset
+
+_TABLE_I = PSMParams()
+FILTER_NAMES: dict[str, str] = {"causal": "causal", "zerophase": "zero_phase"}
+"""CLI name -> ``PSMParams.filter_mode``."""
+DEFAULT_SENSOR = "bno055"
+SENSOR_AXES: tuple[str, ...] = ("sensor", "rate")
+PSM_AXES: tuple[str, ...] = ("horizon", "eps_em", "eps_ec", "bins", "filter", "orientation")
+AXES: tuple[str, ...] = (*PSM_AXES, *SENSOR_AXES)
+
+
+class VariantError(ValueError):
+    """A variant axis or value that cannot be swept (one-line message naming it)."""
+
+
+@dataclass(frozen=True)
+class SensorVariant:
+    """Which recording of a trial the PSM sees.
+
+    Attributes:
+        sensor: BNO055 preset name.
+        rate_hz: None keeps the preset's link. Equal to the device rate (100 Hz): every sample is
+            streamed (``LinkConfig.mode="stream"``). Below it: the host polls at exactly this
+            rate (``mode="poll"``, ``poll_rate_min_hz = poll_rate_max_hz = rate_hz``); the
+            preset's latency, jitter and losses are kept. (``--sensor paper-link`` is the
+            paper's module, polled at a varying 10-15 Hz.)
+    """
+
+    sensor: str = DEFAULT_SENSOR
+    rate_hz: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.sensor not in PRESET_NAMES:
+            raise VariantError(f"sensor: unknown preset {self.sensor!r}; allowed: "
+                               f"{', '.join(PRESET_NAMES)}")
+        if self.rate_hz is not None:
+            device = preset(self.sensor).clock.imu_rate_hz
+            if not (isinstance(self.rate_hz, int | float) and math.isfinite(self.rate_hz)
+                    and 0 < self.rate_hz <= device):
+                raise VariantError(f"rate: must be a number in (0, {device:g}] Hz (the device "
+                                   f"rate), got {self.rate_hz!r}")
+
+    def config(self) -> SensorConfig:
+        cfg = preset(self.sensor)
+        if self.rate_hz is None:
+            return cfg
+        if self.rate_hz == cfg.clock.imu_rate_hz:
+            link = dataclasses.replace(cfg.link, mode="stream")
+        else:
+            link = dataclasses.replace(cfg.link, mode="poll", poll_rate_min_hz=self.rate_hz,
+                                       poll_rate_max_hz=self.rate_hz)
+        return dataclasses.replace(cfg, link=link)
+
+    def label(self) -> str:
+        return self.sensor if self.rate_hz is None else f"{self.sensor}@{self.rate_hz:g}Hz"
+
+    def config_hash(self) -> str:
+        """SHA-256 of the resolved sensor configuration (two names of one config share it)."""
+        return stable_hash(config_to_dict(self.config()))
+
+
+@dataclass(frozen=True)
+class PSMVariant:
+    """How the PSM judges a recording (axes of the module table; defaults = Table I)."""
+
+    horizon: int = _TABLE_I.horizon
+    eps_em: float = _TABLE_I.eps_em
+    eps_ec: float = _TABLE_I.eps_ec
+    bins: float = _TABLE_I.eps_theta
+    filter: str = "causal"
+    orientation: str = OrientationConfig().filter
+
+    def __post_init__(self) -> None:
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
+                or self.horizon < 2:
+            raise VariantError(f"horizon: must be an integer >= 2 (side of the safest-neighbour "
+                               f"block in map nodes; Table I: 2), got {self.horizon!r}")
+        for name in ("eps_em", "eps_ec", "bins"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not math.isfinite(value) or value <= 0:
+                raise VariantError(f"{name.replace('_', '-')}: must be a finite number > 0, "
+                                   f"got {value!r}")
+        if self.eps_em >= self.eps_ec:
+            raise VariantError(f"eps-em must be < eps-ec (the medium level lies below the low "
+                               f"one), got eps_em={self.eps_em:g} with eps_ec={self.eps_ec:g}")
+        if self.filter not in FILTER_NAMES:
+            raise VariantError(f"filter: unknown {self.filter!r}; allowed: "
+                               f"{', '.join(FILTER_NAMES)}")
+        if self.orientation not in FILTERS:
+            raise VariantError(f"orientation: unknown {self.orientation!r}; allowed: "
+                               f"{', '.join(FILTERS)}")
+        try:
+            self.params()
+        except ValueError as exc:
+            raise VariantError(f"variant {self.label()}: {exc}") from exc
+
+    def params(self, *, m_b: float | None = None, l_b: float | None = None) -> PSMParams:
+        """The PSM's parameters (the participant's m_b and l_b when given, as in the paper)."""
+        body = {k: v for k, v in (("m_b", m_b), ("l_b", l_b)) if v is not None}
+        return dataclasses.replace(_TABLE_I, horizon=self.horizon, eps_em=self.eps_em,
+                                   eps_ec=self.eps_ec, eps_theta=self.bins, eps_omega=self.bins,
+                                   filter_mode=FILTER_NAMES[self.filter], **body)
+
+    def orientation_config(self) -> OrientationConfig:
+        return OrientationConfig(filter=self.orientation)
+
+    def label(self) -> str:
+        return (f"h{self.horizon} em{self.eps_em:g} ec{self.eps_ec:g} b{self.bins:g} "
+                f"{self.filter} {self.orientation}")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One point of a sweep."""
+
+    psm: PSMVariant = dataclasses.field(default_factory=PSMVariant)
+    sensor: SensorVariant = dataclasses.field(default_factory=SensorVariant)
+
+    @property
+    def name(self) -> str:
+        return f"{self.psm.label()} @ {self.sensor.label()}"
+
+    def columns(self) -> dict:
+        """The variant's columns in the results table."""
+        return {"variant": self.name, **self.psm.to_dict(), "sensor": self.sensor.sensor,
+                "rate_hz": self.sensor.rate_hz}
+
+    def psm_hash(self) -> str:
+        return stable_hash(self.psm.to_dict())
+
+
+def stable_hash(obj: object) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _parse_value(axis: str, text: object) -> object:
+    """One value of ``axis`` from a CLI string or a TOML value."""
+    if axis == "horizon":
+        if isinstance(text, int) and not isinstance(text, bool):
+            return text
+        try:
+            return int(str(text))
+        except ValueError:
+            raise VariantError(f"horizon: {text!r} is not an integer") from None
+    if axis in ("eps_em", "eps_ec", "bins", "rate"):
+        if isinstance(text, int | float) and not isinstance(text, bool):
+            return float(text)
+        try:
+            return float(str(text))
+        except ValueError:
+            raise VariantError(f"{axis.replace('_', '-')}: {text!r} is not a number") from None
+    return str(text)
+
+
+def parse_axis(axis: str, values: str | Iterable) -> list:
+    """Values of ``axis`` from ``"2,3,5"`` (CLI) or a list (TOML)."""
+    if axis not in AXES:
+        raise VariantError(f"unknown variant name {axis!r}; allowed: {', '.join(AXES)}")
+    items = [v.strip() for v in values.split(",")] if isinstance(values, str) else list(values)
+    if not items or any(v == "" for v in items):
+        raise VariantError(f"{axis.replace('_', '-')}: give one or more comma-separated values")
+    return [_parse_value(axis, v) for v in items]
+
+
+def make_variant(values: Mapping[str, object]) -> Variant:
+    """A variant from axis -> value (missing axes keep their defaults); validated."""
+    unknown = sorted(set(values) - set(AXES))
+    if unknown:
+        raise VariantError(f"unknown variant name(s) {', '.join(map(repr, unknown))}; allowed: "
+                           f"{', '.join(AXES)}")
+    psm = PSMVariant(**{k: v for k, v in values.items() if k in PSM_AXES})
+    sensor = SensorVariant(sensor=str(values.get("sensor", DEFAULT_SENSOR)),
+                           rate_hz=values.get("rate"))  # type: ignore[arg-type]
+    return Variant(psm=psm, sensor=sensor)
+
+
+def grid(axes: Mapping[str, list]) -> list[Variant]:
+    """Every combination of the axes' values (cartesian product), in a stable order."""
+    names = [a for a in AXES if a in axes]
+    combos = itertools.product(*(axes[a] for a in names))
+    return [make_variant(dict(zip(names, combo, strict=True))) for combo in combos]
+
+
+def unique(variants: Iterable[Variant]) -> list[Variant]:
+    """Variants without repeats, first occurrence kept."""
+    seen: dict[Variant, None] = {}
+    for v in variants:
+        seen.setdefault(v, None)
+    return list(seen)
