@@ -27,10 +27,11 @@ Simulate once, judge many times (DESIGN.md section 9):
 Both stages run on ``scenarios.executors.run_tasks`` (``--workers`` local processes or
 ``--scheduler`` for a Dask cluster); results do not depend on the executor.
 
-Trials: ``--participants`` x ``--speeds`` x ``--trials`` repetitions, each perturbed, clean or
-both (``--perturb``), with keys ``TrialKey(participant, speed, seed, trial, perturb)``; the
-clean and the perturbed trial of one repetition share their motion (the clean one is the
-perturbed one's twin). ``--quick``: p1, fast, 2 repetitions, both (4 trials).
+Trials are selected exactly as by ``scenarios.benchmark`` (its ``BenchmarkConfig``):
+``--participants`` x ``--speeds`` x ``--trials`` repetitions, each without and with stumbles,
+base ``--seed`` from the evaluation namespace (``scenarios.seeds``); the defaults and
+``--quick`` (one repetition of every participant and speed) are the benchmark's, so a sweep's
+Table I variant and the benchmark judge the same trials.
 
 Maps: a bin size whose grid equals the packaged default map's (Table I: 0.03 -> 34 x 34 nodes)
 uses that map, like the benchmark. Another bin size gets a map rebuilt from the *same sources*
@@ -47,29 +48,25 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from psm.config import PSMParams
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-from psm.io import nominal_rate_hz
 from psm.model import PSM
 from scenarios.baselines import BASELINES, BaselineConfig
+from scenarios.benchmark import DEFAULT_TRIALS, QUICK_TRIALS, BenchmarkConfig
 from scenarios.dataset import atomic_write_bytes
 from scenarios.evaluation import EVENT_GRACE_S, psm_flags, same_flags, score_trial
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.pipeline import PSM_DETECTOR, psm_params_for
+from scenarios.seeds import EVALUATION_SEED
 from scenarios.variants import (
     AXES,
     Variant,
     VariantError,
-    stable_hash,
     grid,
     make_variant,
     parse_axis,
+    stable_hash,
     unique,
 )
 from sim.motions import SPEEDS
@@ -77,44 +74,13 @@ from sim.participants import PARTICIPANTS
 from sim.recording import package_version, read_recording, record, write_recording
 from sim.trial import TrialKey, simulate_trial
 
-SWEEP_BASELINES: tuple[str, ...] = ("always_safe", "bourke_lyons_2008")
-PERTURB_CHOICES: dict[str, tuple[bool, ...]] = {"both": (False, True), "yes": (True,),
-                                                "no": (False,)}
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+SWEEP_BASELINES: tuple[str, ...] = tuple(BASELINES)
 RESULT_VERSION = 1
-
-
-@dataclass(frozen=True)
-class TrialSelection:
-    """Which trials a sweep judges (see the module docstring)."""
-
-    participants: tuple[str, ...] = tuple(PARTICIPANTS)
-    speeds: tuple[str, ...] = SPEEDS
-    trials: int = 2
-    seed: int = 0
-    perturb: str = "both"
-
-    def __post_init__(self) -> None:
-        for name, allowed in (("participants", PARTICIPANTS), ("speeds", SPEEDS)):
-            values = getattr(self, name)
-            bad = [v for v in values if v not in allowed]
-            if bad or not values:
-                raise ValueError(f"--{name}: unknown {bad or 'empty list'}; allowed: "
-                                 f"{', '.join(allowed)}")
-        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
-            raise ValueError(f"--trials: must be a positive integer, got {self.trials!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"--seed: must be a non-negative integer, got {self.seed!r}")
-        if self.perturb not in PERTURB_CHOICES:
-            raise ValueError(f"--perturb: must be one of {', '.join(PERTURB_CHOICES)}, "
-                             f"got {self.perturb!r}")
-
-    def keys(self) -> list[TrialKey]:
-        return [TrialKey(participant=p, speed=s, seed=self.seed, trial=i, perturb=flag)
-                for p in self.participants for s in self.speeds for i in range(self.trials)
-                for flag in PERTURB_CHOICES[self.perturb]]
-
-
-QUICK_TRIALS = TrialSelection(participants=("p1",), speeds=("fast",), trials=2, perturb="both")
 
 
 @dataclass(frozen=True)
@@ -122,7 +88,7 @@ class SweepConfig:
     """A whole sweep: variants (validated), trials, where to write, where to run."""
 
     variants: tuple[Variant, ...]
-    trials: TrialSelection
+    trials: BenchmarkConfig
     out: Path
     cache: Path
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
@@ -142,33 +108,30 @@ class SweepOutcome:
 # -- maps ------------------------------------------------------------------------------------
 
 
-def map_path(bins: float, cache: Path) -> Path | None:
-    """The map for bin size ``bins``: None (the packaged default) when its grid matches,
-    otherwise a map rebuilt from the default map's sources, made now if not cached."""
-    from psm.default_map import build_map_from_sisfall, load_default_map, shared_dir
+def map_path(bins: float, cache: Path, executor: ExecutorConfig | None = None,
+             progress: bool = False) -> Path | None:
+    """The map for bin size ``bins``: None (the packaged default map) when its grid matches;
+    otherwise a map built the same way as the default one (``scenarios.build_map.build_map``:
+    the same map-seed trials of the same participants) at this grid, made now if not cached."""
+    from psm.default_map import load_default_map
     from psm.probability_map import load_map, save_map
+    from scenarios.build_map import DEFAULT_PARTICIPANTS, build_map
 
     default = load_default_map()
     params = PSMParams(eps_theta=bins, eps_omega=bins)
     if (params.n_theta, params.m_omega) == (default.n_theta, default.m_omega):
         return None
-    path = cache / "maps" / f"map-{stable_hash({'bins': bins, 'sources': default.metadata['sources'], 'version': package_version()})[:16]}.npz"  # noqa: E501
+    build = default.metadata.get("build", {})
+    participants = tuple(build.get("participants", DEFAULT_PARTICIPANTS))
+    sensor = build.get("sensor_preset", "bno055")
+    ident = stable_hash({"bins": bins, "participants": participants, "sensor": sensor,
+                         "version": package_version()})
+    path = cache / "maps" / f"map-b{bins:g}-{ident[:16]}.npz"
     if path.is_file():
         load_map(path).check_compatible(params)
         return path
-    root = shared_dir()
-    if root is None:
-        raise VariantError(f"bins: {bins:g} needs a map built at its grid from the default map's "
-                           "SisFall sources, but no shared/data/sisfall folder was found (set "
-                           "PSM_SHARED_DIR)")
-    files = [root / "data" / "sisfall" / name.split("_")[1] / name
-             for name in default.metadata["sources"]]
-    missing = [str(f) for f in files if not f.is_file()]
-    if missing:
-        raise VariantError(f"bins: {bins:g} needs the default map's sources; missing {missing[0]}")
-    pmap = build_map_from_sisfall(files, params=params, provenance=(
-        f"scenarios.sweep: the default map's sources rebuilt at bins={bins:g} "
-        f"({params.n_theta + 1} x {params.m_omega + 1} nodes)"))
+    pmap = build_map(participants, sensor=sensor, params=params,
+                     executor=executor or ExecutorConfig(), progress=progress)
     save_map(pmap, path)
     return path
 
@@ -219,39 +182,39 @@ class ScoreTask:
 
 
 def run_psm(frame: pd.DataFrame, metadata: dict, variant: Variant, pmap=None) -> pd.DataFrame:
-    """The PSM of ``variant`` on one recording: the participant's m_b and l_b (DESIGN.md
-    section 2), the recording's nominal rate (``psm.io.nominal_rate_hz``, as ``python -m psm
-    assess``), the packaged map unless ``pmap`` is given."""
-    body = metadata["participant"]
-    params = variant.psm.params(m_b=body["m_b"], l_b=body["l_b"])
-    psm = PSM(rate_hz=nominal_rate_hz(frame["t"].to_numpy()), params=params, pmap=pmap,
+    """The PSM of ``variant`` on one recording, set up as the benchmark's
+    (``scenarios.pipeline``): the participant's own m_b, l_b, r_b (``psm_params_for``), the
+    variant's other parameters, at the sensor variant's nominal link rate (100 Hz =
+    ``PSM_RATE_HZ`` for the default sensor), the packaged map unless ``pmap`` is given."""
+    params = psm_params_for(metadata["participant"], variant.psm.params())
+    psm = PSM(rate_hz=variant.sensor.nominal_rate_hz(), params=params, pmap=pmap,
               orientation=variant.psm.orientation_config())
     return psm.run(frame)
 
 
-def _baseline_scored(n: int) -> np.ndarray:
-    # The frames the Table I PSM scores on a recording without gaps: after its error window.
-    scored = np.zeros(n, dtype=bool)
-    scored[PSMParams().spectral_window - 1:] = True
-    return scored
-
-
 def score_task(task: ScoreTask) -> list[tuple[str, list[dict]]]:
-    """Run a :class:`ScoreTask`; returns (result hash, tidy rows) per job."""
+    """Run a :class:`ScoreTask`; returns (result hash, tidy rows) per job.
+
+    Baselines are scored on the frames the Table I PSM scores on the same recording (as in the
+    benchmark): those after its error window has filled."""
     from psm.probability_map import load_map
 
     rec = read_recording(task.recording)
     frame, meta = rec.frame, rec.metadata
     out = []
+    table_i_scored = None
     for job in task.jobs:
         if job.baseline is None:
             pmap = load_map(job.map_path) if job.map_path else None
             flags, scored = psm_flags(run_psm(frame, meta, job.variant, pmap))
-            score = score_trial(frame, meta, flags, scored, detector="psm")
+            score = score_trial(frame, meta, flags, scored, detector=PSM_DETECTOR)
             columns = job.variant.columns()
         else:
+            if table_i_scored is None:
+                table_i = Variant(sensor=job.variant.sensor)
+                table_i_scored = psm_flags(run_psm(frame, meta, table_i))[1]
             flagged = BASELINES[job.baseline](frame, BaselineConfig())
-            score = score_trial(frame, meta, same_flags(flagged), _baseline_scored(len(frame)),
+            score = score_trial(frame, meta, same_flags(flagged), table_i_scored,
                                 detector=job.baseline)
             columns = {**{k: None for k in job.variant.columns()},
                        "variant": f"{job.baseline} @ {job.variant.sensor.label()}",
@@ -290,7 +253,8 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     cache = config.cache
     keys = config.trials.keys()
     variants = list(config.variants)
-    maps = {b: map_path(b, cache) for b in sorted({v.psm.bins for v in variants})}
+    maps = {b: map_path(b, cache, config.executor, config.progress)
+            for b in sorted({v.psm.bins for v in variants})}
 
     # 2. recordings
     outputs: dict[TrialKey, dict[str, Variant]] = {}
@@ -374,12 +338,13 @@ def build_parser() -> argparse.ArgumentParser:
     t = p.add_argument_group("trials")
     t.add_argument("--participants", type=_csv, help="comma-separated ids (default all)")
     t.add_argument("--speeds", type=_csv, help="comma-separated speeds (default all)")
-    t.add_argument("--trials", type=int, help="repetitions per participant x speed (default 2)")
-    t.add_argument("--seed", type=int, help="base seed (default 0)")
-    t.add_argument("--perturb", choices=tuple(PERTURB_CHOICES),
-                   help="perturbed trials, clean ones or both (default both)")
+    t.add_argument("--trials", type=int, help=f"repetitions per participant x speed, each "
+                   f"clean and perturbed (default {DEFAULT_TRIALS}; --quick: {QUICK_TRIALS})")
+    t.add_argument("--seed", type=int, help=f"base seed, evaluation namespace (default "
+                   f"{EVALUATION_SEED})")
     t.add_argument("--quick", action="store_true",
-                   help="small trial set: p1, fast, 2 repetitions, both (under two minutes)")
+                   help=f"the benchmark's smoke set: {QUICK_TRIALS} repetition per participant "
+                        "and speed")
     p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output folder")
     p.add_argument("--cache", type=Path, help="cache folder (default OUT/cache)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
@@ -422,22 +387,18 @@ def config_from_args(args: argparse.Namespace) -> SweepConfig:
                                f"allowed: {', '.join(AXES)}")
         variants.append(make_variant({k: parse_axis(k, [v])[0] for k, v in entry.items()}))
     table = data.get("trials", {})
-    unknown = sorted(set(table) - {"participants", "speeds", "trials", "seed", "perturb"})
+    unknown = sorted(set(table) - {"participants", "speeds", "trials", "seed"})
     if unknown:
-        raise VariantError(f"--config: [trials] has unknown key(s) {unknown}")
-    base = QUICK_TRIALS if args.quick else TrialSelection()
-    chosen = {
-        "participants": tuple(table.get("participants", base.participants)),
-        "speeds": tuple(table.get("speeds", base.speeds)),
-        "trials": table.get("trials", base.trials),
-        "seed": table.get("seed", base.seed),
-        "perturb": table.get("perturb", base.perturb),
-    }
+        raise VariantError(f"--config: [trials] has unknown key(s) {unknown}; allowed: "
+                           "participants, speeds, trials, seed")
+    chosen = {"participants": tuple(PARTICIPANTS), "speeds": SPEEDS,
+              "trials": QUICK_TRIALS if args.quick else DEFAULT_TRIALS, "seed": EVALUATION_SEED}
+    chosen.update({k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
     for name in chosen:
         value = getattr(args, name)
         if value is not None:
             chosen[name] = value
-    trials = TrialSelection(**chosen)
+    trials = BenchmarkConfig(**chosen)
     executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
     cache = args.cache or args.out / "cache"
     return SweepConfig(variants=tuple(unique(variants)), trials=trials, out=args.out,
@@ -453,7 +414,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = config_from_args(args)
         # maps are made (or found) before any simulation, so a missing source fails early
         for bins in sorted({v.psm.bins for v in config.variants}):
-            map_path(bins, config.cache)
+            map_path(bins, config.cache, config.executor, progress=True)
     except (VariantError, ValueError) as exc:
         parser.error(str(exc))
     try:

@@ -228,7 +228,7 @@ def write_outputs(results: pd.DataFrame, config) -> str:
     summary = summarise(results)
     t = config.trials
     text = (f"{', '.join(t.participants)} x {', '.join(t.speeds)} x {t.trials} repetition(s), "
-            f"perturb={t.perturb}, seed {t.seed} ({len(t.keys())} trials)")
+            f"each clean and perturbed, base seed {t.seed} ({len(t.keys())} trials)")
     md = summary_markdown(summary, results, text)
     atomic_write_bytes(out / "summary.md", md.encode("utf-8"))
     plot_tradeoff(summary, out / "tradeoff.png")

@@ -90,6 +90,15 @@ class SensorVariant:
                                        poll_rate_max_hz=self.rate_hz)
         return dataclasses.replace(cfg, link=link)
 
+    def nominal_rate_hz(self) -> float:
+        """Hz, the rate the PSM is told: the device rate for a streaming link, the polling
+        rate for a polled one (1 / mean polling interval when it varies: 12 Hz for 10-15 Hz)."""
+        cfg = self.config()
+        link = cfg.link
+        if link.mode == "stream":
+            return float(cfg.clock.imu_rate_hz)
+        return 2.0 / (1.0 / link.poll_rate_min_hz + 1.0 / link.poll_rate_max_hz)
+
     def label(self) -> str:
         return self.sensor if self.rate_hz is None else f"{self.sensor}@{self.rate_hz:g}Hz"
 

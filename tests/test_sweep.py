@@ -1,0 +1,172 @@
+"""scenarios.sweep: variants on the same trials, the cache, the benchmark's numbers, bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from scenarios.benchmark import BenchmarkConfig
+from scenarios.evaluation import CONSTRAINTS
+from scenarios.executors import ExecutorConfig
+from scenarios.pipeline import evaluate_recording
+from scenarios.sweep import (
+    SWEEP_BASELINES,
+    SweepConfig,
+    build_parser,
+    config_from_args,
+    main,
+    recording_path,
+    run_sweep,
+)
+from scenarios.variants import PSMVariant, SensorVariant, Variant, VariantError, grid, parse_axis
+from sim.recording import read_recording
+
+TINY = BenchmarkConfig(participants=("p1",), speeds=("fast",), trials=1)  # clean + perturbed
+
+
+def sweep(tmp: Path, horizons: list[int]) -> tuple:
+    variants = tuple(grid({"horizon": horizons}))
+    config = SweepConfig(variants=variants, trials=TINY, out=tmp / "out", cache=tmp / "cache",
+                         executor=ExecutorConfig(workers=1), progress=False)
+    return config, run_sweep(config)
+
+
+@pytest.fixture(scope="module")
+def first(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    config, outcome = sweep(tmp, [2, 3])
+    return tmp, config, outcome
+
+
+def test_sweep_over_horizons_runs(first):
+    _, _, outcome = first
+    df = outcome.results
+    n_trials = len(TINY.keys())
+    assert outcome.recordings_made == n_trials
+    assert outcome.results_computed == n_trials * (2 + len(SWEEP_BASELINES))
+    psm = df[df.detector == "psm"]
+    assert sorted(psm["horizon"].unique()) == [2, 3]
+    assert len(psm) == 2 * n_trials * len(CONSTRAINTS)
+    assert set(df.detector) == {"psm", *SWEEP_BASELINES}
+    # every detector judged the same frames of the same trials
+    assert df.groupby(["trial", "perturb", "constraint"])["n_scored"].nunique().eq(1).all()
+
+
+def test_cached_rerun_recomputes_nothing(first):
+    tmp, _, outcome = first
+    _, again = sweep(tmp, [2, 3])
+    assert again.recordings_made == 0 and again.results_computed == 0
+    assert again.results_cached == outcome.results_computed
+    pd.testing.assert_frame_equal(again.results, outcome.results)
+
+
+def test_one_more_variant_computes_only_its_rows(first):
+    tmp, _, outcome = first
+    _, more = sweep(tmp, [2, 3, 5])
+    n_trials = len(TINY.keys())
+    assert more.recordings_made == 0
+    assert more.results_computed == n_trials  # the horizon-5 PSM on each trial, nothing else
+    old = more.results[more.results.horizon.isin([2, 3]) | more.results.horizon.isna()]
+    pd.testing.assert_frame_equal(old.reset_index(drop=True), outcome.results)
+    assert (more.results.horizon == 5).sum() == n_trials * len(CONSTRAINTS)
+
+
+def _plain(frame: pd.DataFrame) -> pd.DataFrame:
+    """Missing values as None whatever the column's dtype (NaN in float columns, None in
+    object ones)."""
+    frame = frame.astype(object)
+    return frame.where(frame.notna(), None)
+
+
+def test_table_i_variant_gives_the_benchmarks_numbers(first):
+    """The sweep's horizon-2 Table I rows equal scenarios.pipeline's (the benchmark's scoring)
+    on the same recordings, for the PSM and every baseline."""
+    _, config, outcome = first
+    df = outcome.results
+    table_i = Variant()
+    for key in TINY.keys():
+        rec = read_recording(recording_path(key, table_i, config.cache))
+        for score in evaluate_recording(rec):
+            want = pd.DataFrame(score.rows())
+            mine = df[(df.detector == score.detector) & (df.trial == key.trial)
+                      & (df.perturb == key.perturb)
+                      & ((df.horizon == 2) | df.horizon.isna())][want.columns]
+            pd.testing.assert_frame_equal(_plain(mine.reset_index(drop=True)), _plain(want),
+                                          check_dtype=False)
+
+
+def test_outputs_written(first, tmp_path):
+    from scenarios.sweep_report import summarise, write_outputs
+
+    _, config, outcome = first
+    cfg = SweepConfig(variants=config.variants, trials=config.trials, out=tmp_path / "o",
+                      cache=config.cache)
+    md = write_outputs(outcome.results, cfg)
+    for name in ("results.parquet", "results.csv", "summary.md", "tradeoff.png",
+                 "success_vs_horizon.png"):
+        assert (tmp_path / "o" / name).stat().st_size > 0, name
+    assert "always_safe" in md and "h2 em0.022 ec0.035 b0.03 causal vqf" in md
+    summary = summarise(outcome.results)
+    assert list(summary["rank"]) == list(range(1, len(summary) + 1))
+    back = pd.read_parquet(tmp_path / "o" / "results.parquet")
+    assert len(back) == len(outcome.results)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--horizon", "1"], "horizon: must be an integer >= 2"),
+    (["--horizon", "0,2"], "horizon: must be an integer >= 2"),
+    (["--horizon", "two"], "horizon: 'two' is not an integer"),
+    (["--eps-em", "-0.01"], "eps-em: must be a finite number > 0"),
+    (["--eps-ec", "-1"], "eps-ec: must be a finite number > 0"),
+    (["--bins", "0"], "bins: must be a finite number > 0"),
+    (["--eps-em", "0.05", "--eps-ec", "0.035"], "eps-em must be < eps-ec"),
+    (["--filter", "zerofase"], "filter: unknown 'zerofase'"),
+    (["--orientation", "madgwick"], "orientation: unknown 'madgwick'"),
+    (["--sensor", "mpu6050"], "sensor: unknown preset 'mpu6050'"),
+    (["--rate", "200"], "rate: must be a number in (0, 100]"),
+    (["--participants", "p9"], "--participants: unknown p9"),
+    (["--trials", "0"], "--trials must be a positive integer"),
+])
+def test_bad_input_errors_before_any_simulation(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(out)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()  # nothing simulated, nothing written
+
+
+def test_toml_config_and_unknown_names(tmp_path):
+    good = tmp_path / "good.toml"
+    good.write_text('[trials]\nparticipants = ["p1"]\nspeeds = ["fast"]\ntrials = 1\n'
+                    '[grid]\nhorizon = [2, 3]\neps_em = [0.018, 0.022]\n'
+                    '[[variants]]\nhorizon = 5\nfilter = "zerophase"\n')
+    cfg = config_from_args(build_parser().parse_args(["--config", str(good),
+                                                      "--eps-ec", "0.04"]))
+    assert len(cfg.variants) == 2 * 2 + 1
+    # the command line overrides the [grid] axes; an explicit [[variants]] entry keeps its own
+    assert {v.psm.eps_ec for v in cfg.variants[:4]} == {0.04}
+    assert cfg.variants[-1].psm == PSMVariant(horizon=5, filter="zerophase")
+    assert cfg.trials.keys() == TINY.keys()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid]\nhorizn = [2]\n")
+    with pytest.raises(VariantError, match="unknown variant name 'horizn'"):
+        config_from_args(build_parser().parse_args(["--config", str(bad)]))
+    bad.write_text("[[variants]]\nhorizon = 3\nthreshold = 0.1\n")
+    with pytest.raises(VariantError, match="unknown variant name"):
+        config_from_args(build_parser().parse_args(["--config", str(bad)]))
+
+
+def test_sensor_variants_resolve_rates():
+    default = SensorVariant()
+    assert SensorVariant(rate_hz=100.0).config_hash() == default.config_hash()  # bno055 streams
+    slow = SensorVariant(rate_hz=12.0)
+    link = slow.config().link
+    assert (link.mode, link.poll_rate_min_hz, link.poll_rate_max_hz) == ("poll", 12.0, 12.0)
+    assert slow.nominal_rate_hz() == 12.0 and default.nominal_rate_hz() == 100.0
+    assert SensorVariant("paper-link").nominal_rate_hz() == pytest.approx(12.0)
+    assert parse_axis("rate", "12,100") == [12.0, 100.0]
+    with pytest.raises(VariantError, match="unknown variant name 'speed'"):
+        parse_axis("speed", "1")
