@@ -123,8 +123,8 @@ def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: 
         "constraints (θ: orientation, ω: angular velocity), pooled over trials; success % is "
         "the mean per-trial success (the paper's Table II number); events % = stumbles "
         "detected; latency = median from onset; FA/h = false alarms per hour on unperturbed "
-        "trials. `always_safe` and `bourke_lyons_2008` are baselines on the same recordings. "
-        "n/a: undefined (no unsafe frame scored).",
+        "trials. The baselines of `scenarios.baselines` (`always_safe`, ...) are scored on "
+        "the same recordings and frames. n/a: undefined (no unsafe frame scored).",
         "",
         summary_table(summary),
         "",
@@ -168,6 +168,9 @@ def plot_tradeoff(summary: pd.DataFrame, path: Path) -> None:
     axes[0].set_ylabel("stumbles detected (%)")
     axes[0].set_title("Event detection vs false alarms (labels: ε_em/ε_ec)")
     axes[1].plot([0, 1], [0, 1], "k:", lw=0.8)
+    if psm[[f"sensitivity_{q}" for q in CONSTRAINT_NAMES]].isna().all().all():
+        axes[1].text(0.5, 0.5, "sensitivity undefined:\nno unsafe frame was scored",
+                     ha="center", va="center", transform=axes[1].transAxes)
     axes[1].set_xlabel("1 − specificity (pooled frames)")
     axes[1].set_ylabel("sensitivity (pooled frames)")
     axes[1].set_title("Frame-level trade-off")
@@ -199,6 +202,7 @@ def plot_success_vs_horizon(summary: pd.DataFrame, path: Path) -> None:
         for r in summary[summary["detector"] == "always_safe"].itertuples(index=False):
             ax.axhline(getattr(r, f"success_{q}"), color="k", ls="--", lw=0.8,
                        label=r.variant)
+        ax.set_xticks(sorted(psm["horizon"].astype(int).unique()))
         ax.set_xlabel("horizon (map nodes)")
         ax.set_title(f"success % ({q})")
         ax.grid(alpha=0.3)

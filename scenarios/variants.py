@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.util
 import itertools
 import json
 import math
@@ -138,6 +139,9 @@ class PSMVariant:
         if self.orientation not in FILTERS:
             raise VariantError(f"orientation: unknown {self.orientation!r}; allowed: "
                                f"{', '.join(FILTERS)}")
+        if self.orientation == "imufusion" and importlib.util.find_spec("imufusion") is None:
+            raise VariantError("orientation: 'imufusion' needs the imufusion package "
+                               "(pip install imufusion); it is not installed")
         try:
             self.params()
         except ValueError as exc:
