@@ -236,6 +236,21 @@ def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: 
     return stable_hash(what)
 
 
+FRONT_COLUMNS: tuple[str, ...] = (
+    "variant", "detector", "horizon", "eps_em", "eps_ec", "bins", "filter", "orientation",
+    "sensor", "rate_hz", "participant", "speed", "seed", "trial", "perturb", "constraint")
+
+
+def tidy(results: pd.DataFrame) -> pd.DataFrame:
+    """The results table in a fixed column order (variant and trial first), horizons as
+    nullable integers (baselines have none)."""
+    front = [c for c in FRONT_COLUMNS if c in results.columns]
+    out = results[front + [c for c in results.columns if c not in front]].copy()
+    if "horizon" in out:
+        out["horizon"] = out["horizon"].astype("Int64")
+    return out
+
+
 # -- the sweep -------------------------------------------------------------------------------
 
 
@@ -305,7 +320,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     order = list(dict.fromkeys(order))
     rows = [row for h in order
             for row in json.loads((results_dir / f"{h}.json").read_text("utf-8"))]
-    return SweepOutcome(results=pd.DataFrame(rows), recordings_made=int(sum(made)),
+    return SweepOutcome(results=tidy(pd.DataFrame(rows)), recordings_made=int(sum(made)),
                         results_computed=computed, results_cached=len(order) - computed)
 
 
