@@ -170,3 +170,25 @@ def test_sensor_variants_resolve_rates():
     assert parse_axis("rate", "12,100") == [12.0, 100.0]
     with pytest.raises(VariantError, match="unknown variant name 'speed'"):
         parse_axis("speed", "1")
+
+
+def _comparable(results: pd.DataFrame) -> pd.DataFrame:
+    return results.sort_values(["variant", "perturb", "constraint"]).reset_index(drop=True)
+
+
+def test_same_results_with_a_process_pool_and_a_dask_cluster(first, tmp_path):
+    """Fresh caches: two local workers and a Dask LocalCluster give the serial run's rows."""
+    _, config, outcome = first
+    pool = SweepConfig(variants=config.variants, trials=TINY, out=tmp_path / "o1",
+                       cache=tmp_path / "c1", executor=ExecutorConfig(workers=2), progress=False)
+    pd.testing.assert_frame_equal(_comparable(run_sweep(pool).results),
+                                  _comparable(outcome.results))
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        dask = SweepConfig(variants=config.variants, trials=TINY, out=tmp_path / "o2",
+                           cache=tmp_path / "c2",
+                           executor=ExecutorConfig(scheduler=cluster.scheduler_address),
+                           progress=False)
+        result = run_sweep(dask).results
+    pd.testing.assert_frame_equal(_comparable(result), _comparable(outcome.results))
