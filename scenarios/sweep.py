@@ -16,10 +16,11 @@ Simulate once, judge many times (DESIGN.md section 9):
    benchmark's numbers on the same trials. The baselines ``always_safe`` and
    ``bourke_lyons_2008`` (``scenarios.baselines``) are scored on every sensor variant beside them.
    Each (variant, trial) result is cached under ``CACHE/results/<hash>.json``, the hash covering
-   the PSM variant, the trial key, the resolved sensor configuration, the map and the package
-   version: re-running with one more variant computes only that variant's rows. Recordings are
-   cached the same way (trial key, sensor configuration, package version). After changing the
-   simulator's code without changing the package version, delete the cache.
+   the PSM variant, the recording's identity, the map and a fingerprint of the judging code
+   (``psm/``, ``scenarios/``, the packaged map): re-running with one more variant computes only
+   that variant's rows. Recordings are cached the same way (trial key, resolved sensor
+   configuration, a fingerprint of ``sim/`` and ``models/``), so a code change recomputes what
+   it may have changed and nothing stale is ever reused.
 4. **Report** (``scenarios.sweep_report``): ``results.parquet`` and ``results.csv`` (one row per
    variant x trial x constraint), ``summary.md`` (variants ranked by balanced accuracy) and the
    figures ``tradeoff.png`` and ``success_vs_horizon.png``. Every file is written atomically.
@@ -42,6 +43,8 @@ uses that map, like the benchmark. Another bin size gets a map rebuilt from the 
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
 import json
 import sys
 from collections.abc import Sequence
@@ -71,7 +74,7 @@ from scenarios.variants import (
 )
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.recording import package_version, read_recording, record, write_recording
+from sim.recording import read_recording, record, write_recording
 from sim.trial import TrialKey, simulate_trial
 
 if sys.version_info >= (3, 11):
@@ -105,6 +108,30 @@ class SweepOutcome:
     results_cached: int
 
 
+# -- code fingerprints (cache keys) ------------------------------------------------------------
+
+
+@functools.cache
+def code_fingerprint(*packages: str) -> str:
+    """SHA-256 over the source files (``*.py``, ``*.xml``, ``*.npz``) of the named top-level
+    packages of this checkout, so that a cached recording or result is recomputed whenever the
+    code that made it changed, whatever the package version says."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for package in packages:
+        for path in sorted((root / package).rglob("*")):
+            if path.suffix in (".py", ".xml", ".npz") and "__pycache__" not in path.parts:
+                h.update(str(path.relative_to(root)).encode())
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+SIMULATION_CODE = ("sim", "models")
+"""Packages whose code makes a recording."""
+JUDGING_CODE = ("psm", "scenarios")
+"""Packages whose code (and packaged map) makes a result from a recording."""
+
+
 # -- maps ------------------------------------------------------------------------------------
 
 
@@ -125,7 +152,7 @@ def map_path(bins: float, cache: Path, executor: ExecutorConfig | None = None,
     participants = tuple(build.get("participants", DEFAULT_PARTICIPANTS))
     sensor = build.get("sensor_preset", "bno055")
     ident = stable_hash({"bins": bins, "participants": participants, "sensor": sensor,
-                         "version": package_version()})
+                         "code": code_fingerprint(*SIMULATION_CODE, *JUDGING_CODE)})
     path = cache / "maps" / f"map-b{bins:g}-{ident[:16]}.npz"
     if path.is_file():
         load_map(path).check_compatible(params)
@@ -140,9 +167,9 @@ def map_path(bins: float, cache: Path, executor: ExecutorConfig | None = None,
 
 
 def recording_id(key: TrialKey, variant: Variant) -> str:
-    """Hash of what a recording is made of: the trial key, the sensor, the package version."""
+    """Hash of what a recording is made of: the trial key, the sensor, the simulator's code."""
     return stable_hash({"key": key.to_dict(), "sensor": variant.sensor.config_hash(),
-                  "version": package_version()})
+                        "code": code_fingerprint(*SIMULATION_CODE)})
 
 
 def recording_path(key: TrialKey, variant: Variant, cache: Path) -> Path:
@@ -227,7 +254,8 @@ def score_task(task: ScoreTask) -> list[tuple[str, list[dict]]]:
 
 def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None
                 ) -> str:
-    what = {"recording": recording, "version": package_version(), "format": RESULT_VERSION,
+    what = {"recording": recording, "code": code_fingerprint(*JUDGING_CODE),
+            "format": RESULT_VERSION,
             "grace_s": EVENT_GRACE_S}
     if baseline is None:
         what.update(psm=variant.psm.to_dict(), map=map_id)
