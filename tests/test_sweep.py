@@ -10,18 +10,15 @@ import pytest
 from scenarios.benchmark import BenchmarkConfig
 from scenarios.evaluation import CONSTRAINTS
 from scenarios.executors import ExecutorConfig
-from scenarios.pipeline import evaluate_recording
 from scenarios.sweep import (
     SWEEP_BASELINES,
     SweepConfig,
     build_parser,
     config_from_args,
     main,
-    recording_path,
     run_sweep,
 )
-from scenarios.variants import PSMVariant, SensorVariant, Variant, VariantError, grid, parse_axis
-from sim.recording import read_recording
+from scenarios.variants import PSMVariant, SensorVariant, VariantError, grid, parse_axis
 
 TINY = BenchmarkConfig(participants=("p1",), speeds=("fast",), trials=1)  # clean + perturbed
 
@@ -81,20 +78,19 @@ def _plain(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_table_i_variant_gives_the_benchmarks_numbers(first):
-    """The sweep's horizon-2 Table I rows equal scenarios.pipeline's (the benchmark's scoring)
-    on the same recordings, for the PSM and every baseline."""
-    _, config, outcome = first
+    """The sweep's horizon-2 Table I rows equal ``scenarios.benchmark``'s own rows on the same
+    trials (it simulates them again), for the PSM and every baseline."""
+    from scenarios.benchmark import results_frame, run_benchmark
+
+    _, _, outcome = first
     df = outcome.results
-    table_i = Variant()
-    for key in TINY.keys():
-        rec = read_recording(recording_path(key, table_i, config.cache))
-        for score in evaluate_recording(rec):
-            want = pd.DataFrame(score.rows())
-            mine = df[(df.detector == score.detector) & (df.trial == key.trial)
-                      & (df.perturb == key.perturb)
-                      & ((df.horizon == 2) | df.horizon.isna())][want.columns]
-            pd.testing.assert_frame_equal(_plain(mine.reset_index(drop=True)), _plain(want),
-                                          check_dtype=False)
+    bench = results_frame(run_benchmark(TINY, ExecutorConfig(workers=1), progress=False))
+    mine = df[(df.horizon == 2) | df.horizon.isna()]
+    key = ["detector", "participant", "speed", "seed", "trial", "perturb", "constraint"]
+    mine = mine[list(bench.columns)].sort_values(key).reset_index(drop=True)
+    bench = bench.sort_values(key).reset_index(drop=True)
+    assert len(mine) == len(bench) > 0
+    pd.testing.assert_frame_equal(_plain(mine), _plain(bench), check_dtype=False)
 
 
 def test_outputs_written(first, tmp_path):
