@@ -72,6 +72,7 @@ from scenarios.variants import (
     stable_hash,
     unique,
 )
+from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
 from sim.recording import read_recording, record, write_recording
@@ -363,19 +364,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m scenarios.sweep",
         description="PSM and sensor variants on the same simulated trials (simulate once, "
-                    "judge many times; results cached per (variant, trial)).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "judge many times; results cached per (variant, trial)).")
     p.add_argument("--config", type=Path, help="TOML file with [trials], [grid] and "
                    "[[variants]] tables (command-line values override [grid] axes)")
     g = p.add_argument_group("variant axes (comma-separated values; the grid is their product)")
     g.add_argument("--horizon", help="safest-neighbour block side, map nodes (integer >= 2; "
                    "Table I: 2)")
-    g.add_argument("--eps-em", dest="eps_em", help="E_m threshold high/medium (Table I: 0.022)")
-    g.add_argument("--eps-ec", dest="eps_ec", help="E_m threshold medium/low (Table I: 0.035)")
-    g.add_argument("--bins", help="map accuracy range eps_theta = eps_omega (Table I: 0.03)")
+    g.add_argument("--eps-em", dest="eps_em", help="threshold of E_theta (rad) and E_omega "
+                   "(rad/s) between high and medium (Table I: 0.022)")
+    g.add_argument("--eps-ec", dest="eps_ec", help="threshold between medium and low, rad and "
+                   "rad/s (Table I: 0.035)")
+    g.add_argument("--bins", help="map accuracy range eps_theta (rad) = eps_omega "
+                   "(rad/s) (Table I: 0.03 -> 34 x 34 nodes)")
     g.add_argument("--filter", help="low-pass filter: causal, zerophase (default causal)")
     g.add_argument("--orientation", help="orientation filter: vqf, imufusion (default vqf)")
-    g.add_argument("--sensor", help="BNO055 preset(s) of the recordings (default bno055)")
+    g.add_argument("--sensor", help="BNO055 preset(s) of the recordings: "
+                   f"{', '.join(PRESET_NAMES)} (default bno055)")
     g.add_argument("--rate", help="sensor link rate, Hz, <= 100: 100 streams every sample, "
                    "less polls at exactly that rate (default: the preset's link)")
     t = p.add_argument_group("trials")
@@ -388,10 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quick", action="store_true",
                    help=f"the benchmark's smoke set: {QUICK_TRIALS} repetition per participant "
                         "and speed")
-    p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("sweep-out"),
+                   help="output folder (default sweep-out)")
     p.add_argument("--cache", type=Path, help="cache folder (default OUT/cache)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes")
-    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); default: "
+                   "local")
     return p
 
 
