@@ -461,12 +461,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = config_from_args(args)
-        # maps are made (or found) before any simulation, so a missing source fails early
-        for bins in sorted({v.psm.bins for v in config.variants}):
-            map_path(bins, config.cache, config.executor, progress=True)
     except (VariantError, ValueError) as exc:
         parser.error(str(exc))
     try:
+        # maps are made (or found) before any trial is simulated
+        for bins in sorted({v.psm.bins for v in config.variants}):
+            map_path(bins, config.cache, config.executor, progress=True)
         outcome = run_sweep(config)
     except SchedulerUnreachable as exc:
         print(f"error: {exc}", file=sys.stderr)
