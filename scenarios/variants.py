@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from psm.config import PSMParams
 from psm.orientation import FILTERS, OrientationConfig
 from sim.bno055 import PRESET_NAMES, SensorConfig, config_to_dict, preset
+from sim.sensor_stream import link_rate_hz
 
 _TABLE_I = PSMParams()
 FILTER_NAMES: dict[str, str] = {"causal": "causal", "zerophase": "zero_phase"}
@@ -94,11 +95,7 @@ class SensorVariant:
     def nominal_rate_hz(self) -> float:
         """Hz, the rate the PSM is told: the device rate for a streaming link, the polling
         rate for a polled one (1 / mean polling interval when it varies: 12 Hz for 10-15 Hz)."""
-        cfg = self.config()
-        link = cfg.link
-        if link.mode == "stream":
-            return float(cfg.clock.imu_rate_hz)
-        return 2.0 / (1.0 / link.poll_rate_min_hz + 1.0 / link.poll_rate_max_hz)
+        return link_rate_hz(self.config())
 
     def label(self) -> str:
         return self.sensor if self.rate_hz is None else f"{self.sensor}@{self.rate_hz:g}Hz"

@@ -36,8 +36,10 @@ boundary at or after its receive time whose truth sample has been simulated; wit
 ``paper-link`` preset (10-15 Hz) most steps repeat the last sample (``info["new_samples"]`` = 0).
 Before the first packet the sample is all zeros. With ``include_psm=True`` four entries follow:
 ``E_theta`` (rad), ``E_omega`` (rad/s), ``level_theta``, ``level_omega`` (0 high, 1 medium,
-2 low: the PSM's safety, ``psm.model.PSM.step`` on each received sample, the participant's m_b
-and l_b, Table I otherwise). Bounds are the sensor's ranges (infinite when the preset does not
+2 low: the PSM's safety, ``psm.model.PSM.step`` on each received sample, set up as in the
+benchmark (``scenarios.pipeline``): the participant's own m_b, l_b, r_b, Table I otherwise, the
+packaged map, at the link's nominal rate ``sim.sensor_stream.link_rate_hz`` (100 Hz for
+``bno055``)). Bounds are the sensor's ranges (infinite when the preset does not
 saturate, e.g. ``ideal``).
 
 **Reward** (per step, :class:`RewardConfig`)::
@@ -80,7 +82,6 @@ import numpy as np
 from gymnasium import spaces
 
 from psm.config import PSMParams
-from psm.io import nominal_rate_hz
 from psm.levels import LEVELS
 from psm.model import PSM, Sample
 from sim.bno055 import PRESET_NAMES, preset
@@ -90,7 +91,7 @@ from sim.motions import SEGMENTS, SPEEDS, plan_motion
 from sim.participants import PARTICIPANTS, get_participant
 from sim.perturb import PerturbationConfig, PerturbationHook, draw_perturbations
 from sim.seeding import stream
-from sim.sensor_stream import affine_sensor, site_field
+from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
 from sim.trial import TrialKey
 from sim.truth import ImuTruth
 from sim.world import Disturbance, World, build_model
@@ -181,7 +182,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self.participant = get_participant(participant)
         self.model = build_model(self.participant)
         self.sensor_config = preset(sensor)
-        self.psm_params = PSMParams(m_b=self.participant.m_b, l_b=self.participant.l_b)
+        body = self.participant
+        self.psm_params = PSMParams(m_b=body.m_b, l_b=body.l_b, r_b=body.r_b)
         self._run_psm = include_psm or self.config.reward.psm_penalty > 0
         self._pmap = None
         if self._run_psm:
@@ -252,7 +254,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._psm = None
         self._estimate = None
         if self._run_psm:
-            self._psm = PSM(rate_hz=nominal_rate_hz(self._sensor.t_receive),
+            self._psm = PSM(rate_hz=link_rate_hz(self.sensor_config),
                             params=self.psm_params, pmap=self._pmap)
         self._unsafe_steps = 0
         self._bad_warnings = 0

@@ -95,6 +95,16 @@ class AffineSensor:
         return acc, gyr, mag
 
 
+def link_rate_hz(config: SensorConfig) -> float:
+    """Hz, the nominal rate at which the host receives samples: the device's output rate for a
+    streaming link, the polling rate for a polled one (1 / mean polling interval when it varies
+    uniformly in period: 12 Hz for the paper's 10-15 Hz). Drops and jitter are not counted."""
+    link = config.link
+    if link.mode == "stream":
+        return float(config.clock.imu_rate_hz)
+    return 2.0 / (1.0 / link.poll_rate_min_hz + 1.0 / link.poll_rate_max_hz)
+
+
 def _registers(value: np.ndarray, limits: np.ndarray, lsb: float, config: SensorConfig
                ) -> np.ndarray:
     # The same register stage as sim.bno055.pipeline, on one (3,) sample.

@@ -99,24 +99,26 @@ def test_unassisted_observations_are_the_batch_recording(unassisted):
     np.testing.assert_array_equal(got, want)
 
 
-def test_psm_levels_match_batch_psm_on_the_recording(unassisted):
+def test_psm_levels_match_the_benchmarks_psm_on_the_recording(unassisted):
+    """The env's streaming PSM gives the levels of the benchmark's batch PSM (scenarios.pipeline:
+    the participant's m_b, l_b, r_b at 100 Hz) on the same trial's recording."""
     from psm.model import PSM
+    from scenarios.pipeline import PSM_RATE_HZ, psm_params_for
 
     obs, _, infos, *_ = unassisted
-    key = TrialKey(**infos[-1]["key"])
-    trial = simulate_trial(key)
-    rec = record(trial, "bno055").frame
-    env = BedroomToWashroomEnv(speed="fast")
-    batch = PSM(rate_hz=float(1 / np.median(np.diff(rec["t"]))), params=env.psm_params).run(rec)
-    env.close()
+    rec = record(simulate_trial(TrialKey(**infos[-1]["key"])), "bno055")
+    batch = PSM(rate_hz=PSM_RATE_HZ, params=psm_params_for(rec.metadata["participant"])
+                ).run(rec.frame)
     by_t = batch.set_index("t")
     steps = [(i["sample_t"], o[11], o[12]) for o, i in zip(obs, infos, strict=True)
              if i["new_samples"] == 1]
+    assert len(steps) > 0.9 * len(batch)
     t = np.array([s[0] for s in steps])
     np.testing.assert_array_equal(np.array([s[1] for s in steps]),
                                   by_t.loc[t, "level_theta"].cat.codes.to_numpy())
     np.testing.assert_array_equal(np.array([s[2] for s in steps]),
                                   by_t.loc[t, "level_omega"].cat.codes.to_numpy())
+    assert (by_t["level_omega"] != "high").any()  # the comparison covers flagged frames too
 
 
 def test_strong_assistance_is_unsafe_by_the_ground_truth():
