@@ -51,7 +51,8 @@ saturate, e.g. ``ideal``).
   by more than the twin-label thresholds (``sim.labels.LabelConfig``: 15 deg orientation or
   1 rad/s angular velocity). This is the twin label computed live, without the labels'
   retroactive extension back to a stumble's onset.
-* ``risk`` = max(level_theta, level_omega) / 2 of the PSM's latest estimate (0, 0.5 or 1).
+* ``risk`` = max(level_theta, level_omega) / 2 of the PSM's latest estimate (0, 0.5 or 1; 0 while
+  its error window fills, the frames no score counts).
 * ``effort`` = mean of (action / bound)² over the six components.
 
 Defaults 1.0, 0.1 and 0.0: the ground truth dominates; the PSM's opinion is a small shaping term.
@@ -286,7 +287,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._unsafe_steps += int(unsafe)
         rw = self.config.reward
         risk = 0.0
-        if self._estimate is not None:
+        if self._estimate is not None and not self._estimate.warmup:
             risk = max(LEVELS.index(self._estimate.level_theta),
                        LEVELS.index(self._estimate.level_omega)) / (len(LEVELS) - 1)
         effort = float(np.mean((action / self._action_bound) ** 2))
