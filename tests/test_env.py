@@ -154,7 +154,11 @@ def test_seeding_sequence_and_rgb_render(monkeypatch):
     env.close()
 
 
-def test_bad_options_error():
+def test_bad_options_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ValueError, match="needs a display"):
+        BedroomToWashroomEnv(render_mode="human")
     with pytest.raises(ValueError, match="speed must be one of"):
         BedroomToWashroomEnv(speed="sprint")
     with pytest.raises(ValueError, match="sensor must be one of"):
