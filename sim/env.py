@@ -72,6 +72,7 @@ episode (``sim.labels.twin_labels``, fractions of unsafe physics samples) and ``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -90,7 +91,12 @@ from sim.bno055.config import DEG, STANDARD_GRAVITY
 from sim.labels import LabelConfig, orientation_departure, twin_labels, velocity_departure
 from sim.motions import SEGMENTS, SPEEDS, plan_motion
 from sim.participants import PARTICIPANTS, get_participant
-from sim.perturb import PerturbationConfig, PerturbationHook, draw_perturbations
+from sim.perturb import (
+    PerturbationConfig,
+    PerturbationHook,
+    body_mass_kg,
+    draw_perturbations,
+)
 from sim.seeding import stream
 from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
 from sim.trial import TrialKey
@@ -237,9 +243,11 @@ class BedroomToWashroomEnv(gymnasium.Env):
                            dt=self.model.opt.timestep)
         self.plan = plan
         world = World(self.model, plan)
-        self.perturbations = (draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"))
+        self.perturbations = (draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
+                                                 body_mass_kg=body_mass_kg(self.model))
                               if cfg.perturb else ())
-        self._hook = PerturbationHook(self.perturbations, plan, self.model)
+        self._hook = PerturbationHook(self.perturbations, plan, self.model,
+                                      control_dt=world.control_dt)
         # The twin: the same trial without stumbles and without assistance.
         while not world.done:
             world.step(None)
@@ -321,8 +329,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         if not action.any():
             return stumble  # exactly the unassisted trial's disturbance
         base = stumble or Disturbance.zero()
-        return Disturbance(base.wrench_w + action, base.pelvis_shift_w, base.pelvis_rotvec_w,
-                           base.ctrl_offset)
+        return dataclasses.replace(base, wrench_w=base.wrench_w + action)
 
     def _event(self, t: float) -> str:
         for p in self.perturbations:
