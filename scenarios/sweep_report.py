@@ -111,11 +111,13 @@ def summary_table(summary: pd.DataFrame) -> str:
 
 
 def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: str) -> str:
-    n_unsafe = {q: int(results[(results["constraint"] == q)
-                               & (results["detector"] == "psm")]["true_positive"].sum()
-                       + results[(results["constraint"] == q)
-                                 & (results["detector"] == "psm")]["false_negative"].sum())
-                for q in CONSTRAINT_NAMES}
+    safe = results[results["detector"] == "always_safe"]
+    counts = []
+    for sensor, grp in safe.groupby("variant", sort=False):
+        per_q = ", ".join(
+            f"{q} {int((g := grp[grp['constraint'] == q])['false_negative'].sum())} of "
+            f"{int(g['n_scored'].sum())}" for q in CONSTRAINT_NAMES)
+        counts.append(f"{sensor.split(' @ ')[1]}: {per_q}")
     return "\n".join([
         "# Sweep summary",
         "",
@@ -128,8 +130,8 @@ def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: 
         "",
         summary_table(summary),
         "",
-        f"Unsafe scored frames per PSM variant and constraint (all variants see the same "
-        f"labels): {n_unsafe}.",
+        "Unsafe scored frames by the twin labels (the same for every detector on a recording): "
+        + "; ".join(counts) + ".",
         "",
     ])
 
