@@ -136,36 +136,54 @@ def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: 
     ])
 
 
+def _settings(psm: pd.DataFrame, exclude: tuple[str, ...]) -> list[str]:
+    """The variant axes that vary among ``psm``'s rows, except ``exclude``."""
+    axes = ("horizon", "bins", "filter", "orientation", "sensor", "rate_hz", "eps_em", "eps_ec")
+    return [c for c in axes if c not in exclude and psm[c].nunique(dropna=False) > 1]
+
+
+def _groups(psm: pd.DataFrame, by: list[str]):
+    """(label, rows) per setting of the axes ``by`` (one group of everything if none)."""
+    if not by:
+        return [("PSM", psm)]
+    out = []
+    for values, grp in psm.groupby(by, dropna=False, sort=True):
+        values = values if isinstance(values, tuple) else (values,)
+        out.append((", ".join(f"{c}={v}" for c, v in zip(by, values, strict=True)), grp))
+    return out
+
+
 def plot_tradeoff(summary: pd.DataFrame, path: Path) -> None:
     """Detection vs false alarms across thresholds: events detected % against FA/h (left) and
-    pooled frame sensitivity against 1 - specificity (right), one point per variant."""
+    pooled frame sensitivity against 1 - specificity (right). One line per setting of the other
+    axes, through its threshold variants (labelled ε_em/ε_ec); baselines as crosses."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
     psm = summary[summary["detector"] == "psm"]
     base = summary[summary["detector"] != "psm"]
-    for (h, grp) in psm.groupby("horizon", sort=True):
-        grp = grp.sort_values(["eps_em", "eps_ec"])
-        fa = grp["false_alarms_per_hour"].astype(float)
+    for label, grp in _groups(psm, _settings(psm, ("eps_em", "eps_ec"))):
+        grp = grp.assign(_fa=grp["false_alarms_per_hour"].astype(float)).sort_values("_fa")
         det = 100 * grp["event_detection"].astype(float)
-        axes[0].plot(fa, det, "o-", label=f"PSM horizon {int(h)}")
-        for x, y, em, ec in zip(fa, det, grp["eps_em"], grp["eps_ec"], strict=True):
-            axes[0].annotate(f"{em:g}/{ec:g}", (x, y), fontsize=7, xytext=(3, 3),
-                             textcoords="offset points")
-        for q, marker in (("orientation", "o"), ("velocity", "s")):
-            sens = grp[f"sensitivity_{q}"].astype(float)
+        (line,) = axes[0].plot(grp["_fa"], det, "o-", label=label)
+        for x, y, em, ec in zip(grp["_fa"], det, grp["eps_em"], grp["eps_ec"], strict=True):
+            axes[0].annotate(f"{em:g}/{ec:g}", (x, y), fontsize=6, xytext=(3, 3),
+                             textcoords="offset points", color=line.get_color())
+        for q, marker, style in (("orientation", "o", ":"), ("velocity", "s", "-")):
             fpr = 1 - grp[f"specificity_{q}"].astype(float)
-            axes[1].plot(fpr, sens, marker, linestyle="-",
-                         label=f"horizon {int(h)}, {q}")
+            order = np.argsort(fpr.to_numpy(), kind="stable")
+            sens = grp[f"sensitivity_{q}"].astype(float).to_numpy()[order]
+            axes[1].plot(fpr.to_numpy()[order], sens, marker=marker, linestyle=style,
+                         color=line.get_color(), label=f"{label}, {q}")
     for r in base.itertuples(index=False):
-        axes[0].plot(r.false_alarms_per_hour if r.false_alarms_per_hour is not None else np.nan,
-                     100 * (r.event_detection or 0.0), "kx")
-        axes[0].annotate(r.variant.split(" @ ")[0], (r.false_alarms_per_hour or 0.0,
-                                                     100 * (r.event_detection or 0.0)),
-                         fontsize=7, xytext=(3, -9), textcoords="offset points")
+        x = np.nan if r.false_alarms_per_hour is None else r.false_alarms_per_hour
+        y = 100 * (r.event_detection or 0.0)
+        axes[0].plot(x, y, "kx")
+        axes[0].annotate(r.variant, (x, y), fontsize=6, xytext=(3, -9),
+                         textcoords="offset points")
     axes[0].set_xlabel("false alarms per hour (unperturbed trials)")
     axes[0].set_ylabel("stumbles detected (%)")
     axes[0].set_title("Event detection vs false alarms (labels: ε_em/ε_ec)")
@@ -175,10 +193,10 @@ def plot_tradeoff(summary: pd.DataFrame, path: Path) -> None:
                      ha="center", va="center", transform=axes[1].transAxes)
     axes[1].set_xlabel("1 − specificity (pooled frames)")
     axes[1].set_ylabel("sensitivity (pooled frames)")
-    axes[1].set_title("Frame-level trade-off")
+    axes[1].set_title("Frame-level trade-off (dotted: orientation, solid: velocity)")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6)
     _save(fig, path)
 
 
@@ -192,15 +210,11 @@ def plot_success_vs_horizon(summary: pd.DataFrame, path: Path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True, sharey=True)
     psm = summary[summary["detector"] == "psm"].copy()
-    others = [c for c in ("eps_em", "eps_ec", "bins", "filter", "orientation", "sensor",
-                          "rate_hz") if psm[c].nunique(dropna=False) > 1]
+    groups = _groups(psm, _settings(psm, ("horizon",)))
     for ax, q in zip(axes, CONSTRAINT_NAMES, strict=True):
-        groups = psm.groupby(others, dropna=False, sort=True) if others else [((), psm)]
         for label, grp in groups:
             grp = grp.sort_values("horizon")
-            text = ", ".join(f"{c}={v}" for c, v in zip(others, np.atleast_1d(label),
-                                                           strict=False)) or "PSM"
-            ax.plot(grp["horizon"].astype(int), grp[f"success_{q}"], "o-", label=text)
+            ax.plot(grp["horizon"].astype(int), grp[f"success_{q}"], "o-", label=label)
         for r in summary[summary["detector"] == "always_safe"].itertuples(index=False):
             ax.axhline(getattr(r, f"success_{q}"), color="k", ls="--", lw=0.8,
                        label=r.variant)
