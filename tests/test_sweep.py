@@ -84,7 +84,7 @@ def test_table_i_variant_gives_the_benchmarks_numbers(first):
 
     _, _, outcome = first
     df = outcome.results
-    bench = results_frame(run_benchmark(TINY, ExecutorConfig(workers=1), progress=False))
+    bench = results_frame(run_benchmark(TINY, ExecutorConfig(workers=1), progress=False).scores)
     mine = df[(df.horizon == 2) | df.horizon.isna()]
     key = ["detector", "participant", "speed", "seed", "trial", "perturb", "constraint"]
     mine = mine[list(bench.columns)].sort_values(key).reset_index(drop=True)
