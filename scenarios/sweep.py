@@ -43,6 +43,7 @@ uses that map, like the benchmark. Another bin size gets a map rebuilt from the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import hashlib
 import json
@@ -52,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
+import pyarrow.parquet as pq
 
 from psm.config import PSMParams
 from psm.model import PSM
@@ -75,7 +77,7 @@ from scenarios.variants import (
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.recording import read_recording, record, write_recording
+from sim.recording import METADATA_KEY, read_recording, record, write_recording
 from sim.trial import TrialKey, simulate_trial
 
 if sys.version_info >= (3, 11):
@@ -84,7 +86,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 SWEEP_BASELINES: tuple[str, ...] = tuple(BASELINES)
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -205,8 +207,12 @@ class Job:
 
 @dataclass(frozen=True)
 class ScoreTask:
+    """Jobs on one recording. ``twin_of``: for an unperturbed recording, the recording of the
+    perturbed run it is the twin of (its stumble windows give the chance level), else None."""
+
     recording: str
     jobs: tuple[Job, ...]
+    twin_of: str | None = None
 
 
 def run_psm(frame: pd.DataFrame, metadata: dict, variant: Variant, pmap=None) -> pd.DataFrame:
@@ -229,35 +235,54 @@ def score_task(task: ScoreTask) -> list[tuple[str, list[dict]]]:
 
     rec = read_recording(task.recording)
     frame, meta = rec.frame, rec.metadata
+    at_stumbles = None
+    if task.twin_of is not None:
+        stumbles = read_recording_metadata(task.twin_of)["perturbations"]
+        at_stumbles = {**meta, "perturbations": stumbles}
     out = []
     table_i_scored = None
     for job in task.jobs:
         if job.baseline is None:
             pmap = load_map(job.map_path) if job.map_path else None
             flags, scored = psm_flags(run_psm(frame, meta, job.variant, pmap))
-            score = score_trial(frame, meta, flags, scored, detector=PSM_DETECTOR)
+            detector = PSM_DETECTOR
             columns = job.variant.columns()
         else:
             if table_i_scored is None:
                 table_i = Variant(sensor=job.variant.sensor)
                 table_i_scored = psm_flags(run_psm(frame, meta, table_i))[1]
-            flagged = BASELINES[job.baseline](frame, BaselineConfig())
-            score = score_trial(frame, meta, same_flags(flagged), table_i_scored,
-                                detector=job.baseline)
+            flags = same_flags(BASELINES[job.baseline](frame, BaselineConfig()))
+            scored, detector = table_i_scored, job.baseline
             columns = {**{k: None for k in job.variant.columns()},
                        "variant": f"{job.baseline} @ {job.variant.sensor.label()}",
                        "sensor": job.variant.sensor.sensor, "rate_hz": job.variant.sensor.rate_hz}
-        rows = [{**columns, **row, "recording": Path(task.recording).name,
+        score = score_trial(frame, meta, flags, scored, detector=detector)
+        chance = {"chance_events": None, "chance_detected": None}
+        if at_stumbles is not None:
+            # the same flags at the perturbed run's stumble windows, where nothing happened
+            twin = score_trial(frame, at_stumbles, flags, scored, detector=detector)
+            chance = {"chance_events": len(twin.events),
+                      "chance_detected": sum(e.detected for e in twin.events)}
+        rows = [{**columns, **row, **chance, "recording": Path(task.recording).name,
                  "result_hash": job.result_hash} for row in score.rows()]
         out.append((job.result_hash, rows))
     return out
 
 
-def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None
-                ) -> str:
+def read_recording_metadata(path: str | Path) -> dict:
+    """The metadata of a recording written by ``sim.recording.write_recording`` (no frames)."""
+    raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        raise ValueError(f"{path}: not a psm-testbed recording")
+    return json.loads(raw)
+
+
+def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None,
+                twin_of: str | None = None) -> str:
+    """Hash of one result: the recording, the variant (or baseline), the map, the recording whose
+    stumble windows give the chance level (``twin_of``), the judging code."""
     what = {"recording": recording, "code": code_fingerprint(*JUDGING_CODE),
-            "format": RESULT_VERSION,
-            "grace_s": EVENT_GRACE_S}
+            "format": RESULT_VERSION, "grace_s": EVENT_GRACE_S, "twin_of": twin_of}
     if baseline is None:
         what.update(psm=variant.psm.to_dict(), map=map_id)
     else:
@@ -317,26 +342,34 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     results_dir.mkdir(parents=True, exist_ok=True)
     order: list[str] = []
     todo: dict[str, list[Job]] = {}
+    twins: dict[str, str | None] = {}
+    selected = set(keys)
     for key in keys:
+        partner = dataclasses.replace(key, perturb=True)
+        has_partner = not key.perturb and partner in selected
         for v in variants:
             rec = str(recording_path(key, v, cache))
             rid = recording_id(key, v)
+            twin_rid = recording_id(partner, v) if has_partner else None
+            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
             mp = maps[v.psm.bins]
-            h = result_hash(rid, v, None, None if mp is None else mp.name)
+            h = result_hash(rid, v, None, None if mp is None else mp.name, twin_rid)
             order.append(h)
             if not (results_dir / f"{h}.json").is_file():
                 todo.setdefault(rec, []).append(Job(h, v, None, None if mp is None else str(mp)))
         for v in _baseline_variants(variants):
             rec, rid = str(recording_path(key, v, cache)), recording_id(key, v)
+            twin_rid = recording_id(partner, v) if has_partner else None
+            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
             for name in SWEEP_BASELINES:
-                h = result_hash(rid, v, name, None)
+                h = result_hash(rid, v, name, None, twin_rid)
                 order.append(h)
                 if not (results_dir / f"{h}.json").is_file():
                     todo.setdefault(rec, []).append(Job(h, v, name))
     # a hash listed twice (e.g. two names of one sensor configuration) is computed once
     for rec, jobs in todo.items():
         todo[rec] = list({j.result_hash: j for j in jobs}.values())
-    score_tasks = [ScoreTask(rec, tuple(jobs)) for rec, jobs in todo.items()]
+    score_tasks = [ScoreTask(rec, tuple(jobs), twins[rec]) for rec, jobs in todo.items()]
 
     def save(_: int, results: list[tuple[str, list[dict]]]) -> None:
         for h, rows in results:

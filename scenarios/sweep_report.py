@@ -6,8 +6,11 @@ Aggregation over a variant's trials (the same for every variant and baseline):
 * **sensitivity, specificity, balanced accuracy**: from the confusion counts pooled over trials
   (frames of all trials together), per constraint; missing ("n/a") when no scored frame is unsafe
   (or none safe), never 0 or 100;
-* **event detection %**: detected stumbles / injected stumbles; **latency**: median over detected
-  stumbles, s, from onset to the first flag (``scenarios.evaluation``);
+* **event detection %**: detected stumbles / injected stumbles; **chance %**: the same
+  detector's flags on each perturbed trial's unperturbed twin, scored at the same stumble
+  windows (nothing happens there, so this is the detection rate reached by chance, as in
+  ``scenarios.benchmark``); **latency**: median over detected stumbles, s, from onset to the
+  first flag (``scenarios.evaluation``);
 * **false alarms per hour**: flagged episodes per hour on the unperturbed trials, pooled by
   duration.
 
@@ -69,6 +72,9 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
         row["n_trials"] = len(one)
         row["n_events"] = n_events
         row["event_detection"] = _ratio(float(one["detected_events"].sum()), n_events)
+        chance = one[one["chance_events"].notna()] if "chance_events" in one else one.iloc[:0]
+        row["chance_detection"] = _ratio(float(chance["chance_detected"].sum()),
+                                         float(chance["chance_events"].sum()))
         lat = _latencies(one["latency_s"])
         row["latency_s"] = float(np.median(lat)) if lat else None
         clean = one[one["false_alarms_per_hour"].notna()]
@@ -97,8 +103,8 @@ def _fmt(value, digits: int = 3, scale: float = 1.0) -> str:
 def summary_table(summary: pd.DataFrame) -> str:
     """The ranking as a Markdown table."""
     head = ("| # | variant | BA θ | BA ω | success θ % | success ω % | sens θ | sens ω | "
-            "spec θ | spec ω | events % | latency s | FA/h |")
-    lines = [head, "|" + "---|" * 13]
+            "spec θ | spec ω | events % | chance % | latency s | FA/h |")
+    lines = [head, "|" + "---|" * 14]
     for r in summary.itertuples(index=False):
         lines.append(
             f"| {r.rank} | {r.variant} | {_fmt(r.balanced_accuracy_orientation)} | "
@@ -106,6 +112,7 @@ def summary_table(summary: pd.DataFrame) -> str:
             f"{_fmt(r.success_velocity, 1)} | {_fmt(r.sensitivity_orientation)} | "
             f"{_fmt(r.sensitivity_velocity)} | {_fmt(r.specificity_orientation)} | "
             f"{_fmt(r.specificity_velocity)} | {_fmt(r.event_detection, 0, 100)} | "
+            f"{_fmt(r.chance_detection, 0, 100)} | "
             f"{_fmt(r.latency_s, 2)} | {_fmt(r.false_alarms_per_hour, 0)} |")
     return "\n".join(lines)
 
@@ -124,8 +131,10 @@ def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: 
         f"Trials: {trials_text}. Ranked by the mean balanced accuracy (BA) of the two "
         "constraints (θ: orientation, ω: angular velocity), pooled over trials; success % is "
         "the mean per-trial success (the paper's Table II number); events % = stumbles "
-        "detected; latency = median from onset; FA/h = false alarms per hour on unperturbed "
-        "trials. The baselines of `scenarios.baselines` (`always_safe`, ...) are scored on "
+        "detected; chance % = the same detector's flags on the unperturbed twins at the same "
+        "windows, where nothing happened (the events % a detector reaches by chance); "
+        "latency = median from onset; FA/h = false alarms per hour on unperturbed trials. "
+        "The baselines of `scenarios.baselines` (`always_safe`, ...) are scored on "
         "the same recordings and frames. n/a: undefined (no unsafe frame scored).",
         "",
         summary_table(summary),

@@ -84,13 +84,22 @@ def test_table_i_variant_gives_the_benchmarks_numbers(first):
 
     _, _, outcome = first
     df = outcome.results
-    bench = results_frame(run_benchmark(TINY, ExecutorConfig(workers=1), progress=False).scores)
+    result = run_benchmark(TINY, ExecutorConfig(workers=1), progress=False)
+    bench = results_frame(result.scores)
     mine = df[(df.horizon == 2) | df.horizon.isna()]
     key = ["detector", "participant", "speed", "seed", "trial", "perturb", "constraint"]
     mine = mine[list(bench.columns)].sort_values(key).reset_index(drop=True)
     bench = bench.sort_values(key).reset_index(drop=True)
     assert len(mine) == len(bench) > 0
     pd.testing.assert_frame_equal(_plain(mine), _plain(bench), check_dtype=False)
+    # the chance level: each detector's flags on the clean twin at the stumble windows
+    assert len(result.twin_events) == 4  # psm + 3 baselines on the one clean twin
+    for twin in result.twin_events:
+        rows = df[(df.detector == twin.detector) & ~df.perturb.astype(bool)
+                  & (df.trial == twin.key["trial"]) & ((df.horizon == 2) | df.horizon.isna())]
+        assert (rows["chance_events"] == len(twin.events)).all()
+        assert (rows["chance_detected"] == sum(e.detected for e in twin.events)).all()
+    assert df[df.perturb.astype(bool)]["chance_events"].isna().all()
 
 
 def test_outputs_written(first, tmp_path):
