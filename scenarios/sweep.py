@@ -1,0 +1,516 @@
+"""``python -m scenarios.sweep``: PSM and sensor variants side by side on the same simulated trials.
+
+    python -m scenarios.sweep --quick --horizon 2,3,5 --eps-em 0.018,0.022 --out sweep-out
+    python -m scenarios.sweep --config sweep.toml --workers 2
+
+Simulate once, judge many times (DESIGN.md section 9):
+
+1. **Validate** every variant (``scenarios.variants``) and the trial selection, and make sure a
+   probability map exists for every bin size, before anything is simulated.
+2. **Record**: each selected trial (``sim.trial.simulate_trial``) is simulated once and recorded
+   through every sensor variant the sweep needs (``sim.recording.record``), stored with
+   ``sim.recording.write_recording`` under ``CACHE/recordings``.
+3. **Judge**: each PSM variant runs over each stored recording (``psm.model.PSM.run``, the
+   participant's m_b and l_b, the rest from the variant) and is scored **only** by
+   ``scenarios.evaluation`` (``psm_flags``, ``score_trial``), so the Table I variant gives the
+   benchmark's numbers on the same trials. The baselines ``always_safe`` and
+   ``bourke_lyons_2008`` (``scenarios.baselines``) are scored on every sensor variant beside them.
+   Each (variant, trial) result is cached under ``CACHE/results/<hash>.json``, the hash covering
+   the PSM variant, the recording's identity, the map and a fingerprint of the judging code
+   (``psm/``, ``scenarios/``, the packaged map): re-running with one more variant computes only
+   that variant's rows. Recordings are cached the same way (trial key, resolved sensor
+   configuration, a fingerprint of ``sim/`` and ``models/``), so a code change recomputes what
+   it may have changed and nothing stale is ever reused.
+4. **Report** (``scenarios.sweep_report``): ``results.parquet`` and ``results.csv`` (one row per
+   variant x trial x constraint), ``summary.md`` (variants ranked by balanced accuracy) and the
+   figures ``tradeoff.png`` and ``success_vs_horizon.png``. Every file is written atomically.
+
+Both stages run on ``scenarios.executors.run_tasks`` (``--workers`` local processes or
+``--scheduler`` for a Dask cluster); results do not depend on the executor.
+
+Trials are selected exactly as by ``scenarios.benchmark`` (its ``BenchmarkConfig``):
+``--participants`` x ``--speeds`` x ``--trials`` repetitions, each without and with stumbles,
+base ``--seed`` from the evaluation namespace (``scenarios.seeds``); the defaults and
+``--quick`` (one repetition of every participant and speed) are the benchmark's, so a sweep's
+Table I variant and the benchmark judge the same trials.
+
+Maps: a bin size whose grid equals the packaged default map's (Table I: 0.03 -> 34 x 34 nodes)
+uses that map, like the benchmark. Another bin size gets a map rebuilt from the *same sources*
+(the default map's SisFall ADL recordings, ``psm.default_map``) at that grid, cached under
+``CACHE/maps``; rebuilding at 0.03 reproduces the packaged map exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import hashlib
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+
+from psm.config import PSMParams
+from psm.model import PSM
+from scenarios.baselines import BASELINES, BaselineConfig
+from scenarios.benchmark import DEFAULT_TRIALS, QUICK_TRIALS, BenchmarkConfig
+from scenarios.dataset import atomic_write_bytes
+from scenarios.evaluation import EVENT_GRACE_S, psm_flags, same_flags, score_trial
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.pipeline import PSM_DETECTOR, psm_params_for
+from scenarios.seeds import EVALUATION_SEED
+from scenarios.variants import (
+    AXES,
+    Variant,
+    VariantError,
+    grid,
+    make_variant,
+    parse_axis,
+    stable_hash,
+    unique,
+)
+from sim.bno055 import PRESET_NAMES
+from sim.motions import SPEEDS
+from sim.participants import PARTICIPANTS
+from sim.recording import METADATA_KEY, read_recording, record, write_recording
+from sim.trial import TrialKey, simulate_trial
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+SWEEP_BASELINES: tuple[str, ...] = tuple(BASELINES)
+RESULT_VERSION = 2
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A whole sweep: variants (validated), trials, where to write, where to run."""
+
+    variants: tuple[Variant, ...]
+    trials: BenchmarkConfig
+    out: Path
+    cache: Path
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep did: the tidy results and how much it had to compute."""
+
+    results: pd.DataFrame
+    recordings_made: int
+    results_computed: int
+    results_cached: int
+
+
+# -- code fingerprints (cache keys) ------------------------------------------------------------
+
+
+@functools.cache
+def code_fingerprint(*packages: str) -> str:
+    """SHA-256 over the source files (``*.py``, ``*.xml``, ``*.npz``) of the named top-level
+    packages of this checkout, so that a cached recording or result is recomputed whenever the
+    code that made it changed, whatever the package version says."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for package in packages:
+        for path in sorted((root / package).rglob("*")):
+            if path.suffix in (".py", ".xml", ".npz") and "__pycache__" not in path.parts:
+                h.update(str(path.relative_to(root)).encode())
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+SIMULATION_CODE = ("sim", "models")
+"""Packages whose code makes a recording."""
+JUDGING_CODE = ("psm", "scenarios")
+"""Packages whose code (and packaged map) makes a result from a recording."""
+
+
+# -- maps ------------------------------------------------------------------------------------
+
+
+def map_path(bins: float, cache: Path, executor: ExecutorConfig | None = None,
+             progress: bool = False) -> Path | None:
+    """The map for bin size ``bins``: None (the packaged default map) when its grid matches;
+    otherwise a map built the same way as the default one (``scenarios.build_map.build_map``:
+    the same map-seed trials of the same participants) at this grid, made now if not cached."""
+    from psm.default_map import load_default_map
+    from psm.probability_map import load_map, save_map
+    from scenarios.build_map import DEFAULT_PARTICIPANTS, build_map
+
+    default = load_default_map()
+    params = PSMParams(eps_theta=bins, eps_omega=bins)
+    if (params.n_theta, params.m_omega) == (default.n_theta, default.m_omega):
+        return None
+    build = default.metadata.get("build", {})
+    participants = tuple(build.get("participants", DEFAULT_PARTICIPANTS))
+    sensor = build.get("sensor_preset", "bno055")
+    ident = stable_hash({"bins": bins, "participants": participants, "sensor": sensor,
+                         "code": code_fingerprint(*SIMULATION_CODE, *JUDGING_CODE)})
+    path = cache / "maps" / f"map-b{bins:g}-{ident[:16]}.npz"
+    if path.is_file():
+        load_map(path).check_compatible(params)
+        return path
+    pmap = build_map(participants, sensor=sensor, params=params,
+                     executor=executor or ExecutorConfig(), progress=progress)
+    save_map(pmap, path)
+    return path
+
+
+# -- tasks -----------------------------------------------------------------------------------
+
+
+def recording_id(key: TrialKey, variant: Variant) -> str:
+    """Hash of what a recording is made of: the trial key, the sensor, the simulator's code."""
+    return stable_hash({"key": key.to_dict(), "sensor": variant.sensor.config_hash(),
+                        "code": code_fingerprint(*SIMULATION_CODE)})
+
+
+def recording_path(key: TrialKey, variant: Variant, cache: Path) -> Path:
+    return cache / "recordings" / f"{key.name()}-{recording_id(key, variant)[:16]}.parquet"
+
+
+@dataclass(frozen=True)
+class RecordTask:
+    """Simulate ``key`` once and record it through each (path, variant) sensor."""
+
+    key: TrialKey
+    outputs: tuple[tuple[str, Variant], ...]
+
+
+def record_task(task: RecordTask) -> int:
+    """Run a :class:`RecordTask` (module level: picklable); returns recordings written."""
+    trial = simulate_trial(task.key)
+    for path, variant in task.outputs:
+        write_recording(path, record(trial, variant.sensor.config()))
+    return len(task.outputs)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One result to compute on a recording: a PSM variant, or a baseline (``variant`` None)."""
+
+    result_hash: str
+    variant: Variant
+    baseline: str | None = None
+    map_path: str | None = None
+
+
+@dataclass(frozen=True)
+class ScoreTask:
+    """Jobs on one recording. ``twin_of``: for an unperturbed recording, the recording of the
+    perturbed run it is the twin of (its stumble windows give the chance level), else None."""
+
+    recording: str
+    jobs: tuple[Job, ...]
+    twin_of: str | None = None
+
+
+def run_psm(frame: pd.DataFrame, metadata: dict, variant: Variant, pmap=None) -> pd.DataFrame:
+    """The PSM of ``variant`` on one recording, set up as the benchmark's
+    (``scenarios.pipeline``): the participant's own m_b, l_b, r_b (``psm_params_for``), the
+    variant's other parameters, at the sensor variant's nominal link rate (100 Hz =
+    ``PSM_RATE_HZ`` for the default sensor), the packaged map unless ``pmap`` is given."""
+    params = psm_params_for(metadata["participant"], variant.psm.params())
+    psm = PSM(rate_hz=variant.sensor.nominal_rate_hz(), params=params, pmap=pmap,
+              orientation=variant.psm.orientation_config())
+    return psm.run(frame)
+
+
+def score_task(task: ScoreTask) -> list[tuple[str, list[dict]]]:
+    """Run a :class:`ScoreTask`; returns (result hash, tidy rows) per job.
+
+    Baselines are scored on the frames the Table I PSM scores on the same recording (as in the
+    benchmark): those after its error window has filled."""
+    from psm.probability_map import load_map
+
+    rec = read_recording(task.recording)
+    frame, meta = rec.frame, rec.metadata
+    at_stumbles = None
+    if task.twin_of is not None:
+        stumbles = read_recording_metadata(task.twin_of)["perturbations"]
+        at_stumbles = {**meta, "perturbations": stumbles}
+    out = []
+    table_i_scored = None
+    for job in task.jobs:
+        if job.baseline is None:
+            pmap = load_map(job.map_path) if job.map_path else None
+            flags, scored = psm_flags(run_psm(frame, meta, job.variant, pmap))
+            detector = PSM_DETECTOR
+            columns = job.variant.columns()
+        else:
+            if table_i_scored is None:
+                table_i = Variant(sensor=job.variant.sensor)
+                table_i_scored = psm_flags(run_psm(frame, meta, table_i))[1]
+            flags = same_flags(BASELINES[job.baseline](frame, BaselineConfig()))
+            scored, detector = table_i_scored, job.baseline
+            columns = {**{k: None for k in job.variant.columns()},
+                       "variant": f"{job.baseline} @ {job.variant.sensor.label()}",
+                       "sensor": job.variant.sensor.sensor, "rate_hz": job.variant.sensor.rate_hz}
+        score = score_trial(frame, meta, flags, scored, detector=detector)
+        chance = {"chance_events": None, "chance_detected": None}
+        if at_stumbles is not None:
+            # the same flags at the perturbed run's stumble windows, where nothing happened
+            twin = score_trial(frame, at_stumbles, flags, scored, detector=detector)
+            chance = {"chance_events": len(twin.events),
+                      "chance_detected": sum(e.detected for e in twin.events)}
+        rows = [{**columns, **row, **chance, "recording": Path(task.recording).name,
+                 "result_hash": job.result_hash} for row in score.rows()]
+        out.append((job.result_hash, rows))
+    return out
+
+
+def read_recording_metadata(path: str | Path) -> dict:
+    """The metadata of a recording written by ``sim.recording.write_recording`` (no frames)."""
+    raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        raise ValueError(f"{path}: not a psm-testbed recording")
+    return json.loads(raw)
+
+
+def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None,
+                twin_of: str | None = None) -> str:
+    """Hash of one result: the recording, the variant (or baseline), the map, the recording whose
+    stumble windows give the chance level (``twin_of``), the judging code."""
+    what = {"recording": recording, "code": code_fingerprint(*JUDGING_CODE),
+            "format": RESULT_VERSION, "grace_s": EVENT_GRACE_S, "twin_of": twin_of}
+    if baseline is None:
+        what.update(psm=variant.psm.to_dict(), map=map_id)
+    else:
+        what.update(baseline=baseline)
+    return stable_hash(what)
+
+
+FRONT_COLUMNS: tuple[str, ...] = (
+    "variant", "detector", "horizon", "eps_em", "eps_ec", "bins", "filter", "orientation",
+    "sensor", "rate_hz", "participant", "speed", "seed", "trial", "perturb", "constraint")
+
+
+def tidy(results: pd.DataFrame) -> pd.DataFrame:
+    """The results table in a fixed column order (variant and trial first), horizons as
+    nullable integers (baselines have none)."""
+    front = [c for c in FRONT_COLUMNS if c in results.columns]
+    out = results[front + [c for c in results.columns if c not in front]].copy()
+    if "horizon" in out:
+        out["horizon"] = out["horizon"].astype("Int64")
+    return out
+
+
+# -- the sweep -------------------------------------------------------------------------------
+
+
+def _baseline_variants(variants: Sequence[Variant]) -> list[Variant]:
+    """One representative variant per distinct sensor configuration (for the baselines)."""
+    seen: dict[str, Variant] = {}
+    for v in variants:
+        seen.setdefault(v.sensor.config_hash(), v)
+    return list(seen.values())
+
+
+def run_sweep(config: SweepConfig) -> SweepOutcome:
+    """Run ``config`` (see the module docstring); writes nothing but the cache and
+    :func:`write_outputs` does the rest."""
+    cache = config.cache
+    keys = config.trials.keys()
+    variants = list(config.variants)
+    maps = {b: map_path(b, cache, config.executor, config.progress)
+            for b in sorted({v.psm.bins for v in variants})}
+
+    # 2. recordings
+    outputs: dict[TrialKey, dict[str, Variant]] = {}
+    for key in keys:
+        for v in _baseline_variants(variants):
+            path = recording_path(key, v, cache)
+            if not path.is_file():
+                outputs.setdefault(key, {})[str(path)] = v
+    (cache / "recordings").mkdir(parents=True, exist_ok=True)
+    record_tasks = [RecordTask(k, tuple(o.items())) for k, o in outputs.items()]
+    made = run_tasks(record_task, record_tasks, executor=config.executor,
+                     progress="simulating" if config.progress else None)
+
+    # 3. results
+    results_dir = cache / "results"
+    results_dir.mkdir(parents=True, exist_ok=True)
+    order: list[str] = []
+    todo: dict[str, list[Job]] = {}
+    twins: dict[str, str | None] = {}
+    selected = set(keys)
+    for key in keys:
+        partner = dataclasses.replace(key, perturb=True)
+        has_partner = not key.perturb and partner in selected
+        for v in variants:
+            rec = str(recording_path(key, v, cache))
+            rid = recording_id(key, v)
+            twin_rid = recording_id(partner, v) if has_partner else None
+            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
+            mp = maps[v.psm.bins]
+            h = result_hash(rid, v, None, None if mp is None else mp.name, twin_rid)
+            order.append(h)
+            if not (results_dir / f"{h}.json").is_file():
+                todo.setdefault(rec, []).append(Job(h, v, None, None if mp is None else str(mp)))
+        for v in _baseline_variants(variants):
+            rec, rid = str(recording_path(key, v, cache)), recording_id(key, v)
+            twin_rid = recording_id(partner, v) if has_partner else None
+            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
+            for name in SWEEP_BASELINES:
+                h = result_hash(rid, v, name, None, twin_rid)
+                order.append(h)
+                if not (results_dir / f"{h}.json").is_file():
+                    todo.setdefault(rec, []).append(Job(h, v, name))
+    # a hash listed twice (e.g. two names of one sensor configuration) is computed once
+    for rec, jobs in todo.items():
+        todo[rec] = list({j.result_hash: j for j in jobs}.values())
+    score_tasks = [ScoreTask(rec, tuple(jobs), twins[rec]) for rec, jobs in todo.items()]
+
+    def save(_: int, results: list[tuple[str, list[dict]]]) -> None:
+        for h, rows in results:
+            atomic_write_bytes(results_dir / f"{h}.json",
+                               json.dumps(rows, sort_keys=True).encode("utf-8"))
+
+    run_tasks(score_task, score_tasks, executor=config.executor, on_result=save,
+              progress="judging" if config.progress else None)
+    computed = sum(len(t.jobs) for t in score_tasks)
+    order = list(dict.fromkeys(order))
+    rows = [row for h in order
+            for row in json.loads((results_dir / f"{h}.json").read_text("utf-8"))]
+    return SweepOutcome(results=tidy(pd.DataFrame(rows)), recordings_made=int(sum(made)),
+                        results_computed=computed, results_cached=len(order) - computed)
+
+
+# -- command line ----------------------------------------------------------------------------
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m scenarios.sweep",
+        description="PSM and sensor variants on the same simulated trials (simulate once, "
+                    "judge many times; results cached per (variant, trial)).")
+    p.add_argument("--config", type=Path, help="TOML file with [trials], [grid] and "
+                   "[[variants]] tables (command-line values override [grid] axes)")
+    g = p.add_argument_group("variant axes (comma-separated values; the grid is their product)")
+    g.add_argument("--horizon", help="safest-neighbour block side, map nodes (integer >= 2; "
+                   "Table I: 2)")
+    g.add_argument("--eps-em", dest="eps_em", help="threshold of E_theta (rad) and E_omega "
+                   "(rad/s) between high and medium (Table I: 0.022)")
+    g.add_argument("--eps-ec", dest="eps_ec", help="threshold between medium and low, rad and "
+                   "rad/s (Table I: 0.035)")
+    g.add_argument("--bins", help="map accuracy range eps_theta (rad) = eps_omega "
+                   "(rad/s) (Table I: 0.03 -> 34 x 34 nodes)")
+    g.add_argument("--filter", help="low-pass filter: causal, zerophase (default causal)")
+    g.add_argument("--orientation", help="orientation filter: vqf, imufusion (default vqf)")
+    g.add_argument("--sensor", help="BNO055 preset(s) of the recordings: "
+                   f"{', '.join(PRESET_NAMES)} (default bno055)")
+    g.add_argument("--rate", help="sensor link rate, Hz, <= 100: 100 streams every sample, "
+                   "less polls at exactly that rate (default: the preset's link)")
+    t = p.add_argument_group("trials")
+    t.add_argument("--participants", type=_csv, help="comma-separated ids (default all)")
+    t.add_argument("--speeds", type=_csv, help="comma-separated speeds (default all)")
+    t.add_argument("--trials", type=int, help=f"repetitions per participant x speed, each "
+                   f"clean and perturbed (default {DEFAULT_TRIALS}; --quick: {QUICK_TRIALS})")
+    t.add_argument("--seed", type=int, help=f"base seed, evaluation namespace (default "
+                   f"{EVALUATION_SEED})")
+    t.add_argument("--quick", action="store_true",
+                   help=f"the benchmark's smoke set: {QUICK_TRIALS} repetition per participant "
+                        "and speed")
+    p.add_argument("--out", type=Path, default=Path("sweep-out"),
+                   help="output folder (default sweep-out)")
+    p.add_argument("--cache", type=Path, help="cache folder (default OUT/cache)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); default: "
+                   "local")
+    return p
+
+
+def _load_toml(path: Path) -> dict:
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise VariantError(f"--config: {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise VariantError(f"--config: {str(path)!r} is not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - {"trials", "grid", "variants"})
+    if unknown:
+        raise VariantError(f"--config: unknown table(s) {unknown}; allowed: trials, grid, "
+                           "variants")
+    return data
+
+
+def config_from_args(args: argparse.Namespace) -> SweepConfig:
+    """Resolve and validate everything (no simulation yet)."""
+    data = _load_toml(args.config) if args.config else {}
+    axes: dict[str, list] = {}
+    for axis, values in data.get("grid", {}).items():
+        axes[axis] = parse_axis(axis, values if isinstance(values, list) else [values])
+    for axis in AXES:
+        text = getattr(args, axis)
+        if text is not None:
+            axes[axis] = parse_axis(axis, text)
+    variants = grid(axes)
+    for i, entry in enumerate(data.get("variants", [])):
+        if not isinstance(entry, dict):
+            raise VariantError(f"--config: variants[{i}] must be a table")
+        unknown = sorted(set(entry) - set(AXES))
+        if unknown:
+            raise VariantError(f"--config: variants[{i}]: unknown variant name(s) {unknown}; "
+                               f"allowed: {', '.join(AXES)}")
+        variants.append(make_variant({k: parse_axis(k, [v])[0] for k, v in entry.items()}))
+    table = data.get("trials", {})
+    unknown = sorted(set(table) - {"participants", "speeds", "trials", "seed"})
+    if unknown:
+        raise VariantError(f"--config: [trials] has unknown key(s) {unknown}; allowed: "
+                           "participants, speeds, trials, seed")
+    chosen = {"participants": tuple(PARTICIPANTS), "speeds": SPEEDS,
+              "trials": QUICK_TRIALS if args.quick else DEFAULT_TRIALS, "seed": EVALUATION_SEED}
+    chosen.update({k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
+    for name in chosen:
+        value = getattr(args, name)
+        if value is not None:
+            chosen[name] = value
+    trials = BenchmarkConfig(**chosen)
+    executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
+    cache = args.cache or args.out / "cache"
+    return SweepConfig(variants=tuple(unique(variants)), trials=trials, out=args.out,
+                       cache=cache, executor=executor)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from scenarios.sweep_report import write_outputs
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args)
+    except (VariantError, ValueError) as exc:
+        parser.error(str(exc))
+    try:
+        # maps are made (or found) before any trial is simulated
+        for bins in sorted({v.psm.bins for v in config.variants}):
+            map_path(bins, config.cache, config.executor, progress=True)
+        outcome = run_sweep(config)
+    except SchedulerUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = write_outputs(outcome.results, config)
+    print(summary)
+    print(f"{len(config.variants)} variant(s) x {len(config.trials.keys())} trial(s): "
+          f"{outcome.recordings_made} recording(s) made, {outcome.results_computed} result(s) "
+          f"computed, {outcome.results_cached} from the cache; wrote {config.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
