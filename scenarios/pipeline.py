@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pandas as pd
 
 from psm.config import PSMParams
 from psm.model import PSM
@@ -70,24 +71,43 @@ class EvaluationConfig:
             raise ValueError(f"baselines: unknown {unknown}; allowed: {', '.join(BASELINES)}")
 
 
-def detector_flags(rec: Recording, pmap: ProbabilityMap | None = None,
-                   config: EvaluationConfig | None = None
-                   ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
-    """Per detector (the PSM first, then each baseline) its per-constraint flags on ``rec``, and
-    the scored mask (the PSM's error window filled) shared by all of them."""
+def run_psm(rec: Recording, pmap: ProbabilityMap | None = None,
+            config: EvaluationConfig | None = None) -> pd.DataFrame:
+    """``PSM.run`` on ``rec`` at ``PSM_RATE_HZ`` with the participant's own body parameters."""
     cfg = config or EvaluationConfig()
     params = psm_params_for(rec.metadata["participant"], cfg.base_params)
-    out = PSM(rate_hz=PSM_RATE_HZ, params=params, pmap=pmap).run(rec.frame)
-    flags, scored = psm_flags(out)
+    return PSM(rate_hz=PSM_RATE_HZ, params=params, pmap=pmap).run(rec.frame)
+
+
+def flags_of_detectors(rec: Recording, psm_frame: pd.DataFrame,
+                       config: EvaluationConfig | None = None
+                       ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
+    """Per detector (the PSM, from its output ``psm_frame``, first; then each baseline) its
+    per-constraint flags on ``rec``, and the scored mask (the PSM's error window filled) shared
+    by all of them."""
+    cfg = config or EvaluationConfig()
+    flags, scored = psm_flags(psm_frame)
     detectors = {PSM_DETECTOR: flags}
     for name in cfg.baselines:
         detectors[name] = same_flags(BASELINES[name](rec.frame, cfg.baseline))
     return detectors, scored
 
 
+def detector_flags(rec: Recording, pmap: ProbabilityMap | None = None,
+                   config: EvaluationConfig | None = None
+                   ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
+    """:func:`flags_of_detectors` of a fresh :func:`run_psm` on ``rec``."""
+    return flags_of_detectors(rec, run_psm(rec, pmap, config), config)
+
+
+def score_detectors(rec: Recording, detectors: dict[str, dict[str, np.ndarray]],
+                    scored: np.ndarray) -> list[TrialScore]:
+    """Each detector's :class:`TrialScore` on ``rec`` (in the order of ``detectors``)."""
+    return [score_trial(rec.frame, rec.metadata, flags, scored, detector=name)
+            for name, flags in detectors.items()]
+
+
 def evaluate_recording(rec: Recording, pmap: ProbabilityMap | None = None,
                        config: EvaluationConfig | None = None) -> list[TrialScore]:
     """The PSM's score (first) and each baseline's on ``rec``; ``pmap`` None: the default map."""
-    detectors, scored = detector_flags(rec, pmap, config)
-    return [score_trial(rec.frame, rec.metadata, flags, scored, detector=name)
-            for name, flags in detectors.items()]
+    return score_detectors(rec, *detector_flags(rec, pmap, config))

@@ -47,8 +47,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 COMMAND = "scenarios.run"
-RATE_HZ = 100.0
-"""Nominal sample rate the PSM is configured for, Hz (the BNO055's fusion output rate)."""
 VIDEO_FPS = 25.0
 FRAME_WIDTH, FRAME_HEIGHT = 480, 360
 """Rendered frame size, px (modest: rendering is slow on software GL)."""
@@ -225,12 +223,17 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
 
 def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) -> int:
     """Simulate, record, run the PSM, score, print, and build the output in ``tmp``."""
-    from psm.config import PSMParams
-    from psm.model import PSM
     from psm.probability_map import MapFileError
-    from scenarios.baselines import BASELINES, BaselineConfig
-    from scenarios.evaluation import psm_flags, same_flags, score_trial
     from scenarios.keyframes import write_keyframes, write_video
+    from scenarios.pipeline import (
+        PSM_DETECTOR,
+        PSM_RATE_HZ,
+        EvaluationConfig,
+        flags_of_detectors,
+        psm_params_for,
+        run_psm,
+        score_detectors,
+    )
     from scenarios.sensor_figures import plot_measured_vs_true
     from scenarios.trial_figures import (
         plot_psm_errors,
@@ -256,19 +259,18 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
     print(f"simulating {key.name()} ...", flush=True)
     trial = simulate_trial(key, sim_config)
     recording = record(trial, opts.sensor)
-    params = PSMParams(m_b=trial.participant.m_b, l_b=trial.participant.l_b)
+    eval_config = EvaluationConfig()
+    params = psm_params_for(trial.participant, eval_config.base_params)
     try:
-        psm = PSM(rate_hz=RATE_HZ, params=params, pmap=pmap)
+        psm_frame = run_psm(recording, pmap, eval_config)
     except MapFileError as exc:
         parser.error(f"argument --map: {exc}")
-    psm_frame = psm.run(recording.frame)
     frame, meta = recording.frame, recording.metadata
-    flags, scored = psm_flags(psm_frame)
-    psm_score = score_trial(frame, meta, flags, scored, detector="psm")
-    baseline_cfg = BaselineConfig()
-    baselines = {name: score_trial(frame, meta, same_flags(fn(frame, baseline_cfg)), scored,
-                                   detector=name).summary()
-                 for name, fn in BASELINES.items()}
+    detectors, scored = flags_of_detectors(recording, psm_frame, eval_config)
+    flags = detectors[PSM_DETECTOR]
+    scores = {s.detector: s for s in score_detectors(recording, detectors, scored)}
+    psm_score = scores.pop(PSM_DETECTOR)
+    baselines = {name: s.summary() for name, s in scores.items()}
     stats = segment_stats(frame, trial.segments, flags, scored)
     summary = {**psm_score.summary(),
                "key": key.to_dict(),
@@ -287,9 +289,9 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
               "model_hash": trial.model_hash,
               "sensor_preset": opts.sensor,
               "sensor": config_to_dict(preset(opts.sensor)),
-              "psm": {"rate_hz": RATE_HZ, "params": params.to_dict(),
+              "psm": {"rate_hz": PSM_RATE_HZ, "params": params.to_dict(),
                       "map": _map_provenance(pmap, opts.map_path)},
-              "baselines": asdict(baseline_cfg),
+              "baselines": asdict(eval_config.baseline),
               "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
                          "video_fps": VIDEO_FPS,
                          "video": str(opts.video) if opts.video else None}}
@@ -319,7 +321,7 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
         plot_measured_vs_true(frame, tmp / "sensor.png",
                               title=f"{title}: measured ({opts.sensor}) vs true")
         plot_psm_tracking(psm_frame, segs, perts, tmp / "psm_tracking.png", title=title)
-        plot_psm_errors(psm_frame, params, RATE_HZ, perts, tmp / "psm_errors.png", title=title)
+        plot_psm_errors(psm_frame, params, PSM_RATE_HZ, perts, tmp / "psm_errors.png", title=title)
         plot_safety_levels(frame, psm_frame, segs, perts, tmp / "safety_levels.png", title=title)
         model = build_model(trial.participant)
         write_keyframes(trial, model, tmp / "keyframes.png", width=FRAME_WIDTH,
