@@ -42,6 +42,7 @@ from .algorithm import (
 )
 from .config import PSMParams
 from .integrate import IntegratorConfig, interval_kernel
+from .io import GYRO_RAD_MAX
 from .levels import LEVELS, dft_tables, safety_level, spectral_mean, tracking_errors
 from .orientation import OrientationConfig, OrientationFilter, euler_rates, quat_to_euler_zyx
 from .pendulum import PendulumModel
@@ -359,7 +360,8 @@ def _constants(params: PSMParams, pmap: ProbabilityMap, pitch_limit_rad: float) 
         params.m_b, params.l_b, params.J_bs, params.g, params.theta_g_min, params.theta_g_max,
         params.omega_max, eps_p, 1.0 - params.p_clip_delta, params.eps_acc, *params.K_c,
         *params.B_c, params.eps_em, params.eps_ec,
-        1.0 / math.sqrt(3.0) if params.error_scaling == "rms" else 1.0 / 9.0,
+        {"rms": 1.0 / math.sqrt(3.0), "printed": 1.0 / 9.0,
+         "window": 1.0 / params.spectral_window**2}[params.error_scaling],
         params.l_b if params.gain_units == "times_l_b" else 1.0,
         math.cos(pitch_limit_rad),
         (params.theta_g_max - params.theta_g_min) / pmap.n_theta,
@@ -460,6 +462,10 @@ class PSM:
             check += mag[0] + mag[1] + mag[2]
         if not math.isfinite(check):
             raise ValueError(f"sample at t={t!r} s has a NaN or infinite value in t/acc/gyr/mag")
+        peak = max(abs(gyr[0]), abs(gyr[1]), abs(gyr[2]))
+        if peak > GYRO_RAD_MAX:
+            raise ValueError(f"sample at t={t!r} s: gyr reaches {peak:.1f}, beyond any gyroscope "
+                             "in rad/s (the values look like deg/s); convert gyr to rad/s")
         dt, reset = self._interval(float(t))
         q, rate = self._orientation.step(gyr, acc, mag, dt)
         st = self.state

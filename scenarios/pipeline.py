@@ -1,0 +1,113 @@
+"""One trial through the whole chain: simulation -> BNO055 recording -> PSM and baselines -> scores.
+
+The pieces every batch command shares (``generate``, ``build_map``, ``benchmark``, ``bench``)::
+
+    rec = simulate_and_record(TrialKey("p1", "fast", 0, 0, True), sensor="bno055")
+    params = psm_params_for(rec.metadata["participant"])       # that participant's m_b, l_b, r_b
+    scores = evaluate_recording(rec, pmap=None)                 # PSM + every baseline
+
+Scoring is ``scenarios.evaluation`` (the one definition of success); nothing here re-implements it.
+The PSM runs at the recording's nominal 100 Hz with the participant's own Table I body parameters
+(``m_b`` kg, ``l_b`` m, ``r_b`` m from ``sim.participants``), every other parameter at its default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+
+from psm.config import PSMParams
+from psm.model import PSM
+from psm.probability_map import ProbabilityMap
+from scenarios.baselines import BASELINES, BaselineConfig
+from scenarios.evaluation import TrialScore, psm_flags, same_flags, score_trial
+from sim.participants import Participant
+from sim.recording import Recording, record
+from sim.trial import SimulationConfig, TrialKey, simulate_trial
+
+PSM_RATE_HZ: float = 100.0
+"""Hz, the nominal rate the PSM is run at (the BNO055 fusion output rate)."""
+
+PSM_DETECTOR: str = "psm"
+"""Detector name of the PSM in score rows."""
+
+
+def psm_params_for(participant: Participant | dict, base: PSMParams | None = None) -> PSMParams:
+    """``base`` (default Table I) with the participant's own ``m_b`` (kg), ``l_b``, ``r_b`` (m).
+
+    ``participant`` is a :class:`sim.participants.Participant` or its ``to_dict()`` (as stored in
+    a recording's metadata).
+    """
+    body = participant.to_dict() if isinstance(participant, Participant) else participant
+    return replace(base or PSMParams(), m_b=float(body["m_b"]), l_b=float(body["l_b"]),
+                   r_b=float(body["r_b"]))
+
+
+def simulate_and_record(key: TrialKey, sensor: str = "bno055",
+                        config: SimulationConfig | None = None) -> Recording:
+    """Simulate ``key`` and record it through the sensor preset ``sensor``."""
+    return record(simulate_trial(key, config), sensor)
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """What is scored on each trial.
+
+    Attributes:
+        base_params: PSM parameters before the participant's body is filled in.
+        baselines: names from ``scenarios.baselines.BASELINES`` scored beside the PSM.
+        baseline: the baselines' shared settings.
+    """
+
+    base_params: PSMParams = field(default_factory=PSMParams)
+    baselines: tuple[str, ...] = tuple(BASELINES)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.baselines) - set(BASELINES))
+        if unknown:
+            raise ValueError(f"baselines: unknown {unknown}; allowed: {', '.join(BASELINES)}")
+
+
+def run_psm(rec: Recording, pmap: ProbabilityMap | None = None,
+            config: EvaluationConfig | None = None) -> pd.DataFrame:
+    """``PSM.run`` on ``rec`` at ``PSM_RATE_HZ`` with the participant's own body parameters."""
+    cfg = config or EvaluationConfig()
+    params = psm_params_for(rec.metadata["participant"], cfg.base_params)
+    return PSM(rate_hz=PSM_RATE_HZ, params=params, pmap=pmap).run(rec.frame)
+
+
+def flags_of_detectors(rec: Recording, psm_frame: pd.DataFrame,
+                       config: EvaluationConfig | None = None
+                       ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
+    """Per detector (the PSM, from its output ``psm_frame``, first; then each baseline) its
+    per-constraint flags on ``rec``, and the scored mask (the PSM's error window filled) shared
+    by all of them."""
+    cfg = config or EvaluationConfig()
+    flags, scored = psm_flags(psm_frame)
+    detectors = {PSM_DETECTOR: flags}
+    for name in cfg.baselines:
+        detectors[name] = same_flags(BASELINES[name](rec.frame, cfg.baseline))
+    return detectors, scored
+
+
+def detector_flags(rec: Recording, pmap: ProbabilityMap | None = None,
+                   config: EvaluationConfig | None = None
+                   ) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
+    """:func:`flags_of_detectors` of a fresh :func:`run_psm` on ``rec``."""
+    return flags_of_detectors(rec, run_psm(rec, pmap, config), config)
+
+
+def score_detectors(rec: Recording, detectors: dict[str, dict[str, np.ndarray]],
+                    scored: np.ndarray) -> list[TrialScore]:
+    """Each detector's :class:`TrialScore` on ``rec`` (in the order of ``detectors``)."""
+    return [score_trial(rec.frame, rec.metadata, flags, scored, detector=name)
+            for name, flags in detectors.items()]
+
+
+def evaluate_recording(rec: Recording, pmap: ProbabilityMap | None = None,
+                       config: EvaluationConfig | None = None) -> list[TrialScore]:
+    """The PSM's score (first) and each baseline's on ``rec``; ``pmap`` None: the default map."""
+    return score_detectors(rec, *detector_flags(rec, pmap, config))

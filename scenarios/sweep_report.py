@@ -1,0 +1,265 @@
+"""The sweep's outputs: pooled scores per variant, ``summary.md``, tables and figures.
+
+Aggregation over a variant's trials (the same for every variant and baseline):
+
+* **success %**: mean over trials of each trial's success % (the paper's Table II number);
+* **sensitivity, specificity, balanced accuracy**: from the confusion counts pooled over trials
+  (frames of all trials together), per constraint; missing ("n/a") when no scored frame is unsafe
+  (or none safe), never 0 or 100;
+* **event detection %**: detected stumbles / injected stumbles; **chance %**: the same
+  detector's flags on each perturbed trial's unperturbed twin, scored at the same stumble
+  windows (nothing happens there, so this is the detection rate reached by chance, as in
+  ``scenarios.benchmark``); **latency**: median over detected stumbles, s, from onset to the
+  first flag (``scenarios.evaluation``);
+* **false alarms per hour**: flagged episodes per hour on the unperturbed trials, pooled by
+  duration.
+
+Variants are ranked by the mean of the two constraints' balanced accuracies (variants where it is
+undefined last, then by mean specificity).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from scenarios.dataset import atomic_write_bytes
+from scenarios.evaluation import CONSTRAINTS
+
+CONSTRAINT_NAMES = tuple(CONSTRAINTS)
+
+
+def _ratio(num: float, den: float) -> float | None:
+    return num / den if den else None
+
+
+def _latencies(series: pd.Series) -> list[float]:
+    out = []
+    for text in series.dropna():
+        out += [float(v) for v in str(text).split(";") if v != ""]
+    return out
+
+
+def summarise(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per variant (and baseline), pooled over its trials; ranked (column ``rank``)."""
+    rows = []
+    for name, grp in results.groupby("variant", sort=False):
+        row: dict = {"variant": name, "detector": grp["detector"].iloc[0]}
+        for col in ("horizon", "eps_em", "eps_ec", "bins", "filter", "orientation", "sensor",
+                    "rate_hz"):
+            row[col] = grp[col].iloc[0]
+        bas, specs = [], []
+        for q in CONSTRAINT_NAMES:
+            g = grp[grp["constraint"] == q]
+            tp, fn = g["true_positive"].sum(), g["false_negative"].sum()
+            tn, fp = g["true_negative"].sum(), g["false_positive"].sum()
+            sens, spec = _ratio(tp, tp + fn), _ratio(tn, tn + fp)
+            ba = (sens + spec) / 2 if sens is not None and spec is not None else None
+            row[f"success_{q}"] = float(g["success_percent"].mean())
+            row[f"sensitivity_{q}"] = sens
+            row[f"specificity_{q}"] = spec
+            row[f"balanced_accuracy_{q}"] = ba
+            bas.append(ba)
+            specs.append(spec)
+        row["balanced_accuracy"] = (float(np.mean(bas)) if all(b is not None for b in bas)
+                                    else None)
+        one = grp[grp["constraint"] == CONSTRAINT_NAMES[0]]
+        n_events = int(one["n_events"].sum())
+        row["n_trials"] = len(one)
+        row["n_events"] = n_events
+        row["event_detection"] = _ratio(float(one["detected_events"].sum()), n_events)
+        chance = one[one["chance_events"].notna()] if "chance_events" in one else one.iloc[:0]
+        row["chance_detection"] = _ratio(float(chance["chance_detected"].sum()),
+                                         float(chance["chance_events"].sum()))
+        lat = _latencies(one["latency_s"])
+        row["latency_s"] = float(np.median(lat)) if lat else None
+        clean = one[one["false_alarms_per_hour"].notna()]
+        hours = clean["duration_s"].sum() / 3600.0
+        row["false_alarms_per_hour"] = (
+            float((clean["false_alarms_per_hour"] * clean["duration_s"] / 3600.0).sum() / hours)
+            if hours > 0 else None)
+        row["_spec"] = float(np.mean([s for s in specs if s is not None])) if any(
+            s is not None for s in specs) else -1.0
+        rows.append(row)
+    summary = pd.DataFrame(rows)
+    key = summary["balanced_accuracy"].astype(float).fillna(-1.0)
+    summary = summary.assign(_key=key).sort_values(["_key", "_spec"], ascending=False,
+                                                   kind="stable")
+    summary = summary.drop(columns=["_key", "_spec"]).reset_index(drop=True)
+    summary.insert(0, "rank", np.arange(1, len(summary) + 1))
+    return summary
+
+
+def _fmt(value, digits: int = 3, scale: float = 1.0) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value * scale:.{digits}f}"
+
+
+def summary_table(summary: pd.DataFrame) -> str:
+    """The ranking as a Markdown table."""
+    head = ("| # | variant | BA θ | BA ω | success θ % | success ω % | sens θ | sens ω | "
+            "spec θ | spec ω | events % | chance % | latency s | FA/h |")
+    lines = [head, "|" + "---|" * 14]
+    for r in summary.itertuples(index=False):
+        lines.append(
+            f"| {r.rank} | {r.variant} | {_fmt(r.balanced_accuracy_orientation)} | "
+            f"{_fmt(r.balanced_accuracy_velocity)} | {_fmt(r.success_orientation, 1)} | "
+            f"{_fmt(r.success_velocity, 1)} | {_fmt(r.sensitivity_orientation)} | "
+            f"{_fmt(r.sensitivity_velocity)} | {_fmt(r.specificity_orientation)} | "
+            f"{_fmt(r.specificity_velocity)} | {_fmt(r.event_detection, 0, 100)} | "
+            f"{_fmt(r.chance_detection, 0, 100)} | "
+            f"{_fmt(r.latency_s, 2)} | {_fmt(r.false_alarms_per_hour, 0)} |")
+    return "\n".join(lines)
+
+
+def summary_markdown(summary: pd.DataFrame, results: pd.DataFrame, trials_text: str) -> str:
+    safe = results[results["detector"] == "always_safe"]
+    counts = []
+    for sensor, grp in safe.groupby("variant", sort=False):
+        per_q = ", ".join(
+            f"{q} {int((g := grp[grp['constraint'] == q])['false_negative'].sum())} of "
+            f"{int(g['n_scored'].sum())}" for q in CONSTRAINT_NAMES)
+        counts.append(f"{sensor.split(' @ ')[1]}: {per_q}")
+    return "\n".join([
+        "# Sweep summary",
+        "",
+        f"Trials: {trials_text}. Ranked by the mean balanced accuracy (BA) of the two "
+        "constraints (θ: orientation, ω: angular velocity), pooled over trials; success % is "
+        "the mean per-trial success (the paper's Table II number); events % = stumbles "
+        "detected; chance % = the same detector's flags on the unperturbed twins at the same "
+        "windows, where nothing happened (the events % a detector reaches by chance); "
+        "latency = median from onset; FA/h = false alarms per hour on unperturbed trials. "
+        "The baselines of `scenarios.baselines` (`always_safe`, ...) are scored on "
+        "the same recordings and frames. n/a: undefined (no unsafe frame scored).",
+        "",
+        summary_table(summary),
+        "",
+        "Unsafe scored frames by the twin labels (the same for every detector on a recording): "
+        + "; ".join(counts) + ".",
+        "",
+    ])
+
+
+def _settings(psm: pd.DataFrame, exclude: tuple[str, ...]) -> list[str]:
+    """The variant axes that vary among ``psm``'s rows, except ``exclude``."""
+    axes = ("horizon", "bins", "filter", "orientation", "sensor", "rate_hz", "eps_em", "eps_ec")
+    return [c for c in axes if c not in exclude and psm[c].nunique(dropna=False) > 1]
+
+
+def _groups(psm: pd.DataFrame, by: list[str]):
+    """(label, rows) per setting of the axes ``by`` (one group of everything if none)."""
+    if not by:
+        return [("PSM", psm)]
+    out = []
+    for values, grp in psm.groupby(by, dropna=False, sort=True):
+        values = values if isinstance(values, tuple) else (values,)
+        out.append((", ".join(f"{c}={v}" for c, v in zip(by, values, strict=True)), grp))
+    return out
+
+
+def plot_tradeoff(summary: pd.DataFrame, path: Path) -> None:
+    """Detection vs false alarms across thresholds: events detected % against FA/h (left) and
+    pooled frame sensitivity against 1 - specificity (right). One line per setting of the other
+    axes, through its threshold variants (labelled ε_em/ε_ec); baselines as crosses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
+    psm = summary[summary["detector"] == "psm"]
+    base = summary[summary["detector"] != "psm"]
+    for label, grp in _groups(psm, _settings(psm, ("eps_em", "eps_ec"))):
+        grp = grp.assign(_fa=grp["false_alarms_per_hour"].astype(float)).sort_values("_fa")
+        det = 100 * grp["event_detection"].astype(float)
+        (line,) = axes[0].plot(grp["_fa"], det, "o-", label=label)
+        for x, y, em, ec in zip(grp["_fa"], det, grp["eps_em"], grp["eps_ec"], strict=True):
+            axes[0].annotate(f"{em:g}/{ec:g}", (x, y), fontsize=6, xytext=(3, 3),
+                             textcoords="offset points", color=line.get_color())
+        for q, marker, style in (("orientation", "o", ":"), ("velocity", "s", "-")):
+            fpr = 1 - grp[f"specificity_{q}"].astype(float)
+            order = np.argsort(fpr.to_numpy(), kind="stable")
+            sens = grp[f"sensitivity_{q}"].astype(float).to_numpy()[order]
+            axes[1].plot(fpr.to_numpy()[order], sens, marker=marker, linestyle=style,
+                         color=line.get_color(), label=f"{label}, {q}")
+    for r in base.itertuples(index=False):
+        x = np.nan if r.false_alarms_per_hour is None else r.false_alarms_per_hour
+        y = 100 * (r.event_detection or 0.0)
+        axes[0].plot(x, y, "kx")
+        axes[0].annotate(r.variant, (x, y), fontsize=6, xytext=(3, -9),
+                         textcoords="offset points")
+    axes[0].set_xlabel("false alarms per hour (unperturbed trials)")
+    axes[0].set_ylabel("stumbles detected (%)")
+    axes[0].set_title("Event detection vs false alarms (labels: ε_em/ε_ec)")
+    axes[1].plot([0, 1], [0, 1], "k:", lw=0.8)
+    if psm[[f"sensitivity_{q}" for q in CONSTRAINT_NAMES]].isna().all().all():
+        axes[1].text(0.5, 0.5, "sensitivity undefined:\nno unsafe frame was scored",
+                     ha="center", va="center", transform=axes[1].transAxes)
+    axes[1].set_xlabel("1 − specificity (pooled frames)")
+    axes[1].set_ylabel("sensitivity (pooled frames)")
+    axes[1].set_title("Frame-level trade-off (dotted: orientation, solid: velocity)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    _save(fig, path)
+
+
+def plot_success_vs_horizon(summary: pd.DataFrame, path: Path) -> None:
+    """Mean success % against the horizon, per constraint, one line per setting of the other
+    axes; the always-safe baseline dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True, sharey=True)
+    psm = summary[summary["detector"] == "psm"].copy()
+    groups = _groups(psm, _settings(psm, ("horizon",)))
+    for ax, q in zip(axes, CONSTRAINT_NAMES, strict=True):
+        for label, grp in groups:
+            grp = grp.sort_values("horizon")
+            ax.plot(grp["horizon"].astype(int), grp[f"success_{q}"], "o-", label=label)
+        for r in summary[summary["detector"] == "always_safe"].itertuples(index=False):
+            ax.axhline(getattr(r, f"success_{q}"), color="k", ls="--", lw=0.8,
+                       label=r.variant)
+        ax.set_xticks(sorted(psm["horizon"].astype(int).unique()))
+        ax.set_xlabel("horizon (map nodes)")
+        ax.set_title(f"success % ({q})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("mean success per trial (%)")
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def write_outputs(results: pd.DataFrame, config) -> str:
+    """Write results.parquet/.csv, summary.md and the figures into ``config.out``; returns the
+    summary's Markdown."""
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    results.to_parquet(buf, index=False)
+    atomic_write_bytes(out / "results.parquet", buf.getvalue())
+    atomic_write_bytes(out / "results.csv", results.to_csv(index=False).encode("utf-8"))
+    summary = summarise(results)
+    t = config.trials
+    text = (f"{', '.join(t.participants)} x {', '.join(t.speeds)} x {t.trials} repetition(s), "
+            f"each clean and perturbed, base seed {t.seed} ({len(t.keys())} trials)")
+    md = summary_markdown(summary, results, text)
+    atomic_write_bytes(out / "summary.md", md.encode("utf-8"))
+    plot_tradeoff(summary, out / "tradeoff.png")
+    plot_success_vs_horizon(summary, out / "success_vs_horizon.png")
+    return md
