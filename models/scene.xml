@@ -7,7 +7,7 @@
 -->
 <mujoco model="bedroom_to_washroom">
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast" solver="Newton" iterations="30"
+  <option timestep="0.005" integrator="implicitfast" solver="Newton" iterations="30"
           ls_iterations="10" tolerance="1e-8" magnetic="-4.501 29.414 -37.409"/>
   <size memory="2M"/>
   <statistic center="0.5 -1.6 0.8" extent="3"/>

@@ -4,7 +4,7 @@ This is the one function every command calls to simulate (``scenarios.run``, ``g
 ``benchmark``, ``build_map``, ``sweep``)::
 
     trial = simulate_trial(TrialKey(participant="p1", speed="fast", seed=0, trial=0, perturb=True))
-    trial.truth            # sim.truth.ImuTruth at the physics rate (500 Hz)
+    trial.truth            # sim.truth.ImuTruth at the physics rate (200 Hz)
     trial.labels           # sim.labels.TrialLabels at the same rate
 
 Randomness comes only from ``sim.seeding.trial_seed_sequence(seed, participant, speed, trial)``:

@@ -56,7 +56,7 @@ def test_whole_scenario_runs_clean(trials, pid, speed):
         assert np.all(np.isfinite(getattr(truth, name))), name
     assert np.all(np.isfinite(trial.qpos))
     # The whole control intervals of the plan, every physics step of them (exact, in samples:
-    # the plan's last partial interval, 1 to 5 samples, is not run; comparing times with
+    # the plan's last partial interval, up to one interval, is not run; comparing times with
     # abs=control_dt failed by float rounding when that remainder was exactly one interval).
     substeps = round(trial.control_dt / (plan.t[1] - plan.t[0]))
     assert len(truth) == (len(plan.t) - 1) // substeps * substeps
@@ -209,8 +209,11 @@ def test_free_fall_reads_zero_specific_force():
         readings.append(data.sensordata[acc_sensor].copy())
     mujoco.mj_forward(model, data)
     drop = com0[2] - data.subtree_com[pelvis][2]
-    t = steps * model.opt.timestep
-    assert drop == pytest.approx(0.5 * G * t * t, rel=0.01)
+    # semi-implicit Euler (v += g dt, then x += v dt): exactly g dt^2 n (n + 1) / 2 after n steps,
+    # which tends to g t^2 / 2 as dt -> 0
+    dt = model.opt.timestep
+    assert drop == pytest.approx(G * dt * dt * steps * (steps + 1) / 2, rel=1e-6)
+    assert drop == pytest.approx(0.5 * G * (steps * dt) ** 2, rel=2.0 / steps)
     assert np.abs(np.array(readings)[10:]).max() < 0.05
 
 
