@@ -467,7 +467,10 @@ class _Scripter:
 
     def put_on_shoes(self, st: dict) -> _SegmentScript:
         g = self.geo
-        lumbar = np.radians(self.rng.normal(55.0, 4.0))
+        # Seated, bent over the shoes: pelvis ~25 deg + lumbar ~45 deg planned, ~75 deg of trunk
+        # tilt once the physics adds its lean. A deeper plan (lumbar 55 deg) tipped the sternum
+        # past 90 deg in 3 of 30 trials, where the ZYX angles the PSM reads flip roll and yaw.
+        lumbar = np.radians(self.rng.normal(45.0, 4.0))
         pelvis = np.radians(self.rng.normal(25.0, 3.0))
         moves = [
             _Move("pitch", pelvis, 0.0, 0.3),
@@ -744,7 +747,14 @@ def leg_ik(
     """
     p = np.einsum("nji,nj->ni", pelvis_rot, ankle_w - hip_w)  # pelvis frame
     d = np.linalg.norm(p, axis=1)
-    d_clip = np.clip(d, abs(thigh - shank) + 1e-3, 0.9995 * (thigh + shank))
+    # Reach saturates smoothly (a soft minimum, width 1 % of the leg) below 99.5 % of the leg's
+    # length: the knee never snaps through full extension, where its angle changes without bound
+    # per unit of reach.
+    reach_max = 0.995 * (thigh + shank)
+    width = 0.01 * (thigh + shank)
+    d_soft = reach_max - width * np.logaddexp(0.0, (reach_max - d) / width) + width * np.log(
+        1.0 + np.exp(-reach_max / width))
+    d_clip = np.clip(d_soft, abs(thigh - shank) + 1e-3, reach_max)
     p = p * (d_clip / np.maximum(d, 1e-9))[:, None]
     cos_k = (thigh**2 + shank**2 - d_clip**2) / (2 * thigh * shank)
     knee = np.pi - np.arccos(np.clip(cos_k, -1.0, 1.0))
