@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import io
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -43,6 +42,7 @@ import pandas as pd
 
 from psm.default_map import load_default_map
 from scenarios.baselines import BASELINES
+from scenarios.cli import add_executor_options, add_sensor_option, csv_list
 from scenarios.dataset import atomic_write_bytes
 from scenarios.evaluation import CONSTRAINTS, EVENT_GRACE_S, TrialScore, score_trial
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
@@ -466,10 +466,6 @@ def write_outputs(out: Path, config: BenchmarkConfig, result: BenchResult) -> pd
     return df
 
 
-def _csv(text: str) -> tuple[str, ...]:
-    return tuple(v.strip() for v in text.split(",") if v.strip())
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m scenarios.benchmark",
@@ -488,13 +484,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="comma-separated speeds (default all)")
     parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
                         help=f"base seed, an evaluation seed (default {EVALUATION_SEED})")
-    parser.add_argument("--sensor", default="bno055",
-                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                       help="local worker processes (default: the CPU count)")
-    where.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_sensor_option(parser)
+    add_executor_options(parser)
     return parser
 
 
@@ -504,8 +495,9 @@ def main(argv: list[str] | None = None) -> int:
         QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
     start = time.perf_counter()
     try:
-        config = BenchmarkConfig(participants=_csv(args.participants), speeds=_csv(args.speeds),
-                                 trials=trials, seed=args.seed, sensor=args.sensor)
+        config = BenchmarkConfig(participants=csv_list(args.participants),
+                                 speeds=csv_list(args.speeds), trials=trials, seed=args.seed,
+                                 sensor=args.sensor)
         executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
         result = run_benchmark(config, executor, progress=not args.no_progress)
     except (ValueError, SchedulerUnreachable) as exc:

@@ -18,7 +18,6 @@ Default output: the packaged map the PSM loads when given none (``psm/data/defau
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,6 +28,7 @@ from psm.config import PSMParams
 from psm.default_map import default_map_path
 from psm.model import reduced_variables
 from psm.probability_map import ProbabilityMap, build_probability_map, save_map
+from scenarios.cli import add_executor_options, add_sensor_option, csv_list
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.pipeline import PSM_RATE_HZ, psm_params_for, simulate_and_record
 from scenarios.seeds import MAP_SEED
@@ -98,10 +98,6 @@ def build_map(participants: tuple[str, ...] = DEFAULT_PARTICIPANTS, *, sensor: s
     return replace(pmap, metadata={**pmap.metadata, "build": build})
 
 
-def _csv(text: str) -> tuple[str, ...]:
-    return tuple(v.strip() for v in text.split(",") if v.strip())
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m scenarios.build_map",
@@ -112,17 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--participants", default=",".join(DEFAULT_PARTICIPANTS),
                         help=f"comma-separated ids from {', '.join(PARTICIPANTS)} "
                              f"(default {','.join(DEFAULT_PARTICIPANTS)})")
-    parser.add_argument("--sensor", default="bno055",
-                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                       help="local worker processes (default: the CPU count)")
-    where.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    add_sensor_option(parser)
+    add_executor_options(parser)
     parser.add_argument("--figure", type=Path, default=None,
                         help="also write a heat map of the map (PNG) here")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    participants = _csv(args.participants)
+    participants = csv_list(args.participants)
     try:
         unknown = [p for p in participants if p not in PARTICIPANTS]
         if unknown or not participants:

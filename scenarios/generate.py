@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from scenarios.cli import add_executor_options, add_sensor_option, csv_list
 from scenarios.dataset import (
     REQUEST_FILE,
     DatasetError,
@@ -216,10 +216,6 @@ def _remove_empty_dataset(out: Path) -> None:
         out.rmdir()
 
 
-def _csv(text: str) -> tuple[str, ...]:
-    return tuple(v.strip() for v in text.split(",") if v.strip())
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m scenarios.generate",
@@ -239,23 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
                         help=f"base seed (default {EVALUATION_SEED}; see scenarios.seeds for the "
                              "evaluation / calibration / map namespaces)")
-    parser.add_argument("--sensor", default="bno055",
-                        help=f"sensor preset, one of {', '.join(PRESET_NAMES)} (default bno055)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                       help="local worker processes (default: the CPU count; 1 runs in this "
-                            "process)")
-    where.add_argument("--scheduler", default=None,
-                       help="Dask scheduler address, e.g. tcp://host:8786")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_sensor_option(parser)
+    add_executor_options(parser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        request = GenerateRequest(participants=_csv(args.participants),
-                                  speeds=_csv(args.speeds), trials=args.trials,
+        request = GenerateRequest(participants=csv_list(args.participants),
+                                  speeds=csv_list(args.speeds), trials=args.trials,
                                   perturb_share=args.perturb_share, seed=args.seed,
                                   sensor=args.sensor)
         executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)

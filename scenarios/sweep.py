@@ -59,6 +59,7 @@ from psm.config import PSMParams
 from psm.model import PSM
 from scenarios.baselines import BASELINES, BaselineConfig
 from scenarios.benchmark import DEFAULT_TRIALS, QUICK_TRIALS, BenchmarkConfig
+from scenarios.cli import csv_list
 from scenarios.dataset import atomic_write_bytes
 from scenarios.evaluation import EVENT_GRACE_S, psm_flags, same_flags, score_trial
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
@@ -389,10 +390,6 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
 # -- command line ----------------------------------------------------------------------------
 
 
-def _csv(text: str) -> tuple[str, ...]:
-    return tuple(v.strip() for v in text.split(",") if v.strip())
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m scenarios.sweep",
@@ -416,8 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--rate", help="sensor link rate, Hz, <= 100: 100 streams every sample, "
                    "less polls at exactly that rate (default: the preset's link)")
     t = p.add_argument_group("trials")
-    t.add_argument("--participants", type=_csv, help="comma-separated ids (default all)")
-    t.add_argument("--speeds", type=_csv, help="comma-separated speeds (default all)")
+    t.add_argument("--participants", type=csv_list, help="comma-separated ids (default all)")
+    t.add_argument("--speeds", type=csv_list, help="comma-separated speeds (default all)")
     t.add_argument("--trials", type=int, help=f"repetitions per participant x speed, each "
                    f"clean and perturbed (default {DEFAULT_TRIALS}; --quick: {QUICK_TRIALS})")
     t.add_argument("--seed", type=int, help=f"base seed, evaluation namespace (default "
