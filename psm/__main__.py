@@ -284,9 +284,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=60.0, help="synthetic recording length, s")
     p.add_argument("--rate-hz", type=float, default=100.0, help="sample rate, Hz")
     p.set_defaults(func=cmd_bench)
-    p = sub.add_parser("build-map", help="rebuild the interim default map from SisFall ADL")
+    p = sub.add_parser("build-map", help="build a map from SisFall ADL recordings (the packaged "
+                       "default map comes from python -m scenarios.build_map)")
     p.add_argument("--sisfall-dir", required=True)
-    p.add_argument("--out", default=str(Path(__file__).parent / "data" / "default_map.npz"))
+    p.add_argument("--out", default="sisfall_map.npz", help="map file (default sisfall_map.npz)")
     p.add_argument("--figure", help="also write the map's heat map (PNG) here")
     p.set_defaults(func=cmd_build_map)
     p = sub.add_parser("sisfall-report", help="out-of-sample flagged time on SisFall")

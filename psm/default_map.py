@@ -1,15 +1,17 @@
-"""The packaged default probability map and its builder.
+"""The packaged default probability map, and a map from real SisFall activity recordings.
 
-**Interim provenance.** The proper default map is meant to come from simulated unperturbed trials
-of two participants (paper Section IV), which the simulator will produce. Until then the packaged
-``psm/data/default_map.npz`` is built from real *safe* recordings: the SisFall activity (ADL,
-``D*``) files of subject SA01, trial R01 (walking, sitting down and standing up, lying down and
-sitting up, bending, a stumble while walking). Caveats, also stored in the file's metadata: the
-SisFall sensor sits at the **waist**, not the chest, so trunk flexion shows as less tilt; it is
-one young adult, not the paper's two participants at five speeds; it has no magnetometer; D18
-(stumble) is an ADL in SisFall although a stumble is arguably not safe motion.
+``psm/data/default_map.npz`` is built by ``python -m scenarios.build_map`` from simulated
+unperturbed trials of two participants (paper Section IV: two slow, two medium, one fast
+repetition), with its provenance in the file's metadata (key ``build``); ``load_default_map``
+loads it. ``build_map_from_recordings`` is the builder both use.
 
-Regenerate with ``python -m psm build-map --sisfall-dir DIR --out psm/data/default_map.npz``.
+``build_map_from_sisfall`` builds the alternative map from real *safe* recordings, the SisFall
+activity (ADL, ``D*``) files of subject SA01, trial R01 (walking, sitting down and standing up,
+lying down and sitting up, bending, a stumble while walking); ``python -m psm build-map`` and
+``sisfall-report`` use it. Caveats, also stored in its metadata: the SisFall sensor sits at the
+**waist**, not the chest, so trunk flexion shows as less tilt; it is one young adult, not the
+paper's two participants at five speeds; it has no magnetometer; D18 (stumble) is an ADL in
+SisFall although a stumble is arguably not safe motion.
 """
 
 from __future__ import annotations
@@ -29,11 +31,11 @@ from .probability_map import ProbabilityMap, build_probability_map, load_map
 
 DEFAULT_MAP_NAME = "default_map.npz"
 PROVENANCE = (
-    "INTERIM default map: built from real safe recordings, the SisFall ADL (D*) files of subject "
+    "SisFall map: built from real safe recordings, the SisFall ADL (D*) files of subject "
     "SA01 trial R01 (Sucerquia et al., Sensors 17(1):198, 2017), 200 Hz, 6-axis VQF orientation "
     "(no magnetometer). The SisFall sensor is worn at the WAIST, not the chest as in the paper; "
-    "one subject, not the paper's two participants at five speeds. To be replaced by a map from "
-    "simulated unperturbed trials."
+    "one subject, not the paper's two participants at five speeds. The packaged default map is "
+    "built from simulated unperturbed trials instead (python -m scenarios.build_map)."
 )
 
 
