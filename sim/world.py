@@ -366,8 +366,9 @@ class World:
         new = NO_DISTURBANCE if disturbance is None else disturbance
         prev = self._disturbance
         d.xfrc_applied[self._thorax] = new.wrench_w
-        self._set_foot_friction(self._base_friction if new.foot_friction is None
-                                else new.foot_friction)
+        if new.foot_friction is not None or self._foot_friction is not self._base_friction:
+            self._set_foot_friction(self._base_friction if new.foot_friction is None
+                                    else new.foot_friction)
         i0 = self.interval * self.substeps
         i1 = i0 + self.substeps
         ctrl, pos, quat = p.ctrl[i0:i1], p.pelvis_pos[i0:i1], p.pelvis_quat[i0:i1]
@@ -392,9 +393,13 @@ class World:
         self._track_penetration()
 
     def _set_foot_friction(self, friction: np.ndarray) -> None:
+        if friction is self._foot_friction:  # the common case: nothing slips, nothing changes
+            return
         if not np.array_equal(friction, self._foot_friction):
             self.model.geom_friction[self._foot_geoms, 0] = friction
-            self._foot_friction = np.array(friction, dtype=float)
+        # keep the base array itself when back to it, so the next interval skips the check
+        self._foot_friction = (self._base_friction if np.array_equal(friction, self._base_friction)
+                               else np.array(friction, dtype=float))
 
     def _track_penetration(self) -> None:
         n = self.data.ncon
