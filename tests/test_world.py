@@ -55,6 +55,9 @@ def test_whole_scenario_runs_clean(trials, pid, speed):
     for name in ("quat_ws", "gyr", "acc", "pos_w"):
         assert np.all(np.isfinite(getattr(truth, name))), name
     assert np.all(np.isfinite(trial.qpos))
+    # quaternions stay unit: the IMU's orientation and the free root joint's, every sample
+    np.testing.assert_allclose(np.linalg.norm(truth.quat_ws, axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(trial.qpos[:, 3:7], axis=1), 1.0, atol=1e-9)
     # The whole control intervals of the plan, every physics step of them (exact, in samples:
     # the plan's last partial interval, up to one interval, is not run; comparing times with
     # abs=control_dt failed by float rounding when that remainder was exactly one interval).
