@@ -398,7 +398,7 @@ def integrate_interval(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt: float
         np.asarray(theta, dtype=np.float64), np.asarray(dtheta, dtype=np.float64),
         np.asarray(theta_m, dtype=np.float64), np.asarray(dtheta_m, dtype=np.float64),
         np.asarray(K, dtype=np.float64), np.asarray(B, dtype=np.float64),
-        np.asarray(tau, dtype=np.float64), float(dt), _model_array(model), _config_array(config),
+        np.asarray(tau, dtype=np.float64), float(dt), _as_array(model), _as_array(config),
         th_out, v_out)
     return th_out, v_out, bool(clamped)
 
@@ -406,19 +406,12 @@ def integrate_interval(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt: float
 _ARRAY_CACHE: dict = {}
 
 
-def _model_array(model: PendulumModel) -> np.ndarray:
-    key = ("model", model)
+def _as_array(spec: PendulumModel | IntegratorConfig) -> np.ndarray:
+    """``spec.as_array()`` for the compiled kernel, computed once per (frozen, hashable) spec."""
+    key = (type(spec).__name__, spec)
     arr = _ARRAY_CACHE.get(key)
     if arr is None:
-        arr = _ARRAY_CACHE[key] = model.as_array()
-    return arr
-
-
-def _config_array(config: IntegratorConfig) -> np.ndarray:
-    key = ("config", config)
-    arr = _ARRAY_CACHE.get(key)
-    if arr is None:
-        arr = _ARRAY_CACHE[key] = config.as_array()
+        arr = _ARRAY_CACHE[key] = spec.as_array()
     return arr
 
 
@@ -436,7 +429,7 @@ def _integrate_radau(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt, model, 
 
     from psm.pendulum import forward_dynamics, mass_matrix
 
-    p = _model_array(model)
+    p = _as_array(model)
     args = tuple(np.asarray(a, dtype=np.float64) for a in (theta_m, dtheta_m, K, B, tau))
     limit = config.pitch_limit_rad
     tol = dict(method="Radau", rtol=config.radau_rtol, atol=config.radau_atol)

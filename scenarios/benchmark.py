@@ -252,10 +252,15 @@ def _num(x: float, fmt: str = "{:.3f}") -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
 
 
+def _table_head(head: list[str]) -> list[str]:
+    """The header row and separator of a Markdown table with columns ``head``."""
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+
 def table2_markdown(tab: pd.DataFrame, speeds: tuple[str, ...]) -> str:
     """Table II analogue: rows = paper and detectors, columns = constraint x speed."""
     head = ["detector"] + [f"{CONSTRAINT_TITLES[q]} {s}" for q in CONSTRAINTS for s in speeds]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = _table_head(head)
     lines.append("| paper (Table II) | " + " | ".join(
         f"{PAPER_TABLE_II[q][s]:.1f}" for q in CONSTRAINTS for s in speeds) + " |")
     for det in tab["detector"].unique():
@@ -271,7 +276,7 @@ def table2_markdown(tab: pd.DataFrame, speeds: tuple[str, ...]) -> str:
 def participant_markdown(tab: pd.DataFrame) -> str:
     parts = list(dict.fromkeys(tab["participant"]))
     head = ["detector", "constraint", *parts]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = _table_head(head)
     for det in tab["detector"].unique():
         for q in CONSTRAINTS:
             cells = []
@@ -285,7 +290,7 @@ def participant_markdown(tab: pd.DataFrame) -> str:
 def metrics_markdown(met: pd.DataFrame) -> str:
     head = ["detector", "constraint", "scored frames", "unsafe share", "sensitivity",
             "specificity", "balanced accuracy", "false alarms / h (clean)"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = _table_head(head)
     for r in met.itertuples():
         lines.append(f"| {r.detector} | {CONSTRAINT_TITLES[r.constraint]} | {r.frames} | "
                      f"{_num(r.unsafe_share, '{:.4f}')} | {_num(r.sensitivity)} | "
@@ -297,7 +302,7 @@ def metrics_markdown(met: pd.DataFrame) -> str:
 def events_markdown(ev: pd.DataFrame) -> str:
     head = ["detector", "stumble kind", "events", "detected", "detection rate",
             "median latency (s)", "same window in the twin"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = _table_head(head)
     for r in ev.itertuples():
         lines.append(f"| {r.detector} | {r.kind} | {r.events} | {r.detected} | "
                      f"{_num(r.rate, '{:.2f}')} | {_num(r.median_latency_s, '{:.2f}')} | "

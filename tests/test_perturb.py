@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim import names as N
-from sim.motions import plan_motion
+from sim.motions import MotionPlan, plan_motion
 from sim.participants import get_participant
 from sim.perturb import (
     KIND_SEGMENTS,
@@ -44,6 +44,12 @@ WEAKEST = {
 # Participants and speeds the kinds are tried with (a spread, kept short: fast trials).
 CASES = {"trip": ("p1", "fast"), "slip": ("p2", "fast"), "push": ("p3", "fast"),
          "failed_stand": ("p4", "fast"), "sway": ("p5", "fast")}
+
+
+def _plan(participant, speed: str, key: TrialKey, model) -> MotionPlan:
+    """The trial ``key``'s motion plan, as ``simulate_trial`` makes it."""
+    return plan_motion(participant, speed, stream(key.seed_sequence(), "motion"),
+                       dt=model.opt.timestep)
 
 
 def weakest_config(kind: str) -> PerturbationConfig:
@@ -134,8 +140,7 @@ def test_draws_sit_in_their_segment_and_ranges(kind):
     config = PerturbationConfig(kinds=(kind,))
     for trial in range(4):
         key = TrialKey("p1", "medium", seed=3, trial=trial)
-        plan = plan_motion(participant, "medium", stream(key.seed_sequence(), "motion"),
-                           dt=model.opt.timestep)
+        plan = _plan(participant, "medium", key, model)
         (p,) = draw_perturbations(plan, config, stream(key.seed_sequence(), "perturb"),
                                   body_mass_kg=body_mass_kg(model))
         seg = plan.segments[int(plan.segment_index(np.array([p.onset_s]))[0])].name
@@ -163,8 +168,7 @@ def test_draws_are_deterministic_and_seed_dependent():
     participant = get_participant("p2")
     model = build_model(participant)
     key = TrialKey("p2", "slow", seed=9)
-    plan = plan_motion(participant, "slow", stream(key.seed_sequence(), "motion"),
-                       dt=model.opt.timestep)
+    plan = _plan(participant, "slow", key, model)
     mass = body_mass_kg(model)
 
     def draw(seed):
@@ -179,8 +183,7 @@ def test_every_disturbance_returns_to_zero_by_the_end_of_its_episode():
     participant = get_participant("p1")
     model = build_model(participant)
     key = TrialKey("p1", "medium", seed=4)
-    plan = plan_motion(participant, "medium", stream(key.seed_sequence(), "motion"),
-                       dt=model.opt.timestep)
+    plan = _plan(participant, "medium", key, model)
     mass = body_mass_kg(model)
     for kind in KINDS:
         (p,) = draw_perturbations(plan, PerturbationConfig(kinds=(kind,)),
@@ -203,8 +206,7 @@ def test_branched_perturbed_run_equals_a_run_from_the_start():
     trial = simulate_trial(key, config)
     participant = get_participant("p3")
     model = build_model(participant)
-    plan = plan_motion(participant, "fast", stream(key.seed_sequence(), "motion"),
-                       dt=model.opt.timestep)
+    plan = _plan(participant, "fast", key, model)
     hook = PerturbationHook(trial.perturbations, plan, model)
     world = World(model, plan)
     while not world.done:
@@ -271,8 +273,7 @@ def test_slip_foot_slides_on_its_slippery_spot_and_the_model_is_restored():
     participant = get_participant("p1")
     model = build_model(participant)
     key = TrialKey("p1", "medium", seed=0)
-    plan = plan_motion(participant, "medium", stream(key.seed_sequence(), "motion"),
-                       dt=model.opt.timestep)
+    plan = _plan(participant, "medium", key, model)
     feet = [model.geom(g).id for g in N.FOOT_GEOMS]
     base = model.geom_friction[feet].copy()
     (p,) = draw_perturbations(plan, PerturbationConfig(kinds=("slip",)),
