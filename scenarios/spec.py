@@ -1,0 +1,574 @@
+"""One trial's whole experiment as one value: :class:`TrialSpec` -> :func:`run_trial` -> result.
+
+A :class:`TrialSpec` holds everything that determines a trial's result (docs/spec.md)::
+
+    spec = TrialSpec(key=TrialKey("p1", "fast", 0, 0, True)).resolve()
+    spec.to_json()                 # canonical JSON: config.json, manifest, sweep cache key
+    result = run_trial(spec)       # recording, PSM output frame, detectors, scores
+
+- ``key``: the trial (``sim.trial.TrialKey``); ``simulation``: ``sim.trial.SimulationConfig``;
+- ``sensor``: :class:`SensorSpec`, the BNO055 preset, an optional link-rate override and the IMU
+  site(s) recorded;
+- ``psm``: :class:`PSMSetup`, the base ``PSMParams`` (Table I), the orientation filter, the
+  rate rule (``"link"``: the recording's link rate, ``scenarios.pipeline.recording_rate_hz``;
+  or a number of Hz), the map (:class:`MapRef`: packaged or a file) and which output is scored;
+- ``detectors``: :class:`DetectorSpec`, the baselines scored beside the PSM, their shared
+  settings and calibrated thresholds (``calibration.json``'s ``detectors``) if any.
+
+:meth:`TrialSpec.resolve` fills :class:`Resolved`, every rule made explicit: the sensor's full
+configuration, the PSM's rate in Hz, its parameters with the participant's ``m_b``, ``l_b``,
+``r_b``, the map's SHA-256 and each detector's thresholds. ``resolve`` is idempotent and
+:meth:`TrialSpec.with_overrides` re-resolves after changing a field, so a resolved spec never
+carries a stale derived value. :func:`run_trial` is a composition of the project's existing
+pieces (``simulate_trial``, ``record``, ``psm.factory.build_psm``, ``scenarios.evaluation``);
+nothing is re-implemented here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from psm.config import PSMParams
+from psm.errors import OptionError
+from psm.orientation import OrientationConfig
+from scenarios.baselines import SCORED_BASELINES, BaselineConfig
+from scenarios.evaluation import (
+    CALIBRATED_SUFFIX,
+    CONSTRAINTS,
+    PSM_SCORE_KINDS,
+    ScoredDetector,
+    TrialScore,
+    baseline_detectors,
+    psm_detector,
+    score_trial,
+    with_calibration,
+)
+from sim.bno055 import PRESET_NAMES, SensorConfig, preset
+from sim.bno055.config import config_from_dict, config_to_dict
+from sim.recording import RECORDING_SITES, Recording, record, simulation_sites
+from sim.sensor_stream import link_rate_hz
+from sim.trial import SimulatedTrial, SimulationConfig, TrialKey, simulate_trial
+
+SPEC_FORMAT = 1
+"""Version of the JSON layout of :meth:`TrialSpec.to_json` (key ``format``)."""
+
+PSM_DETECTOR = "psm"
+"""Detector name of the PSM in score rows."""
+
+RATE_RULES: tuple[str, ...] = ("link",)
+"""Named rate rules of :attr:`PSMSetup.rate`: ``link``, the rate at which the recording's
+samples arrive (``sim.sensor_stream.link_rate_hz`` of the sensor configuration: the device rate
+of a streaming link, 1 / mean polling interval of a polled one)."""
+
+
+# ----- the parts ---------------------------------------------------------------------------
+
+
+def sensor_config(preset_name: str, link_rate_hz_override: float | None = None) -> SensorConfig:
+    """The preset ``preset_name`` with its link set to ``link_rate_hz_override`` Hz: None keeps
+    the preset's link; the device rate streams every sample (``mode="stream"``); below it the
+    host polls at exactly that rate (``mode="poll"``), the preset's latency, jitter and losses
+    kept."""
+    cfg = preset(preset_name)
+    if link_rate_hz_override is None:
+        return cfg
+    if link_rate_hz_override == cfg.clock.imu_rate_hz:
+        link = dataclasses.replace(cfg.link, mode="stream")
+    else:
+        link = dataclasses.replace(cfg.link, mode="poll", poll_rate_min_hz=link_rate_hz_override,
+                                   poll_rate_max_hz=link_rate_hz_override)
+    return dataclasses.replace(cfg, link=link)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Which recording of the trial is made.
+
+    Attributes:
+        preset: ``sim.bno055`` preset name.
+        rate_hz: link-rate override, Hz, in (0, device rate]; None keeps the preset's link
+            (:func:`sensor_config`).
+        site: IMU site recorded (``sim.recording.RECORDING_SITES``: chest, waist or both).
+    """
+
+    preset: str = "bno055"
+    rate_hz: float | None = None
+    site: str = "chest"
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESET_NAMES:
+            raise OptionError(f"sensor.preset must be one of {', '.join(PRESET_NAMES)}; got "
+                              f"{self.preset!r}")
+        if self.site not in RECORDING_SITES:
+            raise OptionError(f"sensor.site must be one of {', '.join(RECORDING_SITES)}; got "
+                              f"{self.site!r}")
+        if self.rate_hz is not None:
+            device = preset(self.preset).clock.imu_rate_hz
+            if not (_is_number(self.rate_hz) and 0 < self.rate_hz <= device):
+                raise OptionError(f"sensor.rate_hz must be a number in (0, {device:g}] Hz (the "
+                                  f"device rate) or null; got {self.rate_hz!r}")
+
+    def config(self) -> SensorConfig:
+        return sensor_config(self.preset, self.rate_hz)
+
+
+@dataclass(frozen=True)
+class MapRef:
+    """The PSM's probability map: ``path`` None is the packaged map (``psm.packaged_map``)."""
+
+    path: str | None = None
+
+    def file(self) -> Path:
+        from psm.packaged_map import default_map_path
+
+        return default_map_path() if self.path is None else Path(self.path)
+
+    @property
+    def packaged(self) -> bool:
+        return self.path is None
+
+
+@dataclass(frozen=True)
+class PSMSetup:
+    """How the PSM judges the recording.
+
+    Attributes:
+        params: ``PSMParams`` before the wearer's body (Table I by default); ``m_b``, ``l_b``,
+            ``r_b`` are always replaced by the participant's (``psm.factory.body_params``).
+        orientation: the orientation filter (``psm.orientation.OrientationConfig``).
+        rate: the rate rule, ``"link"`` (:data:`RATE_RULES`), or a number of Hz.
+        map: the probability map.
+        score: which PSM output the ``psm`` detector scores (``PSM_SCORE_KINDS``; ``E`` is the
+            paper's).
+    """
+
+    params: PSMParams = field(default_factory=PSMParams)
+    orientation: OrientationConfig = field(default_factory=OrientationConfig)
+    rate: str | float = "link"
+    map: MapRef = field(default_factory=MapRef)
+    score: str = "E"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.rate, str):
+            if self.rate not in RATE_RULES:
+                raise OptionError(f"psm.rate must be one of {', '.join(RATE_RULES)} or a "
+                                  f"number of Hz > 0; got {self.rate!r}")
+        elif not (_is_number(self.rate) and self.rate > 0):
+            raise OptionError(f"psm.rate must be a finite number of Hz > 0 or 'link'; got "
+                              f"{self.rate!r}")
+        if self.score not in PSM_SCORE_KINDS:
+            raise OptionError(f"psm.score must be one of {', '.join(PSM_SCORE_KINDS)}; got "
+                              f"{self.score!r}")
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """The detectors scored on the trial: the PSM (always, first) and these baselines.
+
+    Attributes:
+        baselines: names from ``scenarios.baselines.SCORED_BASELINES``, in score order.
+        baseline: the baselines' shared settings.
+        calibration: ``calibration.json``'s ``detectors`` (name -> constraint -> ``medium``,
+            ``low`` thresholds) or None: each named detector is also scored at those, as
+            ``<name> (calibrated)``.
+    """
+
+    baselines: tuple[str, ...] = tuple(SCORED_BASELINES)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
+    calibration: dict[str, dict[str, dict[str, float]]] | None = None
+
+    def __post_init__(self) -> None:
+        unknown = [b for b in self.baselines if b not in SCORED_BASELINES]
+        if unknown:
+            raise OptionError(f"detectors.baselines: unknown {', '.join(unknown)}; allowed: "
+                              f"{', '.join(SCORED_BASELINES)}")
+        if len(set(self.baselines)) != len(self.baselines):
+            raise OptionError(f"detectors.baselines: repeated name in {list(self.baselines)}")
+        if self.calibration is not None:
+            allowed = (PSM_DETECTOR, *SCORED_BASELINES)
+            for name, entry in self.calibration.items():
+                if name not in allowed:
+                    raise OptionError(f"detectors.calibration: unknown detector {name!r}; "
+                                      f"allowed: {', '.join(allowed)}")
+                for q in CONSTRAINTS:
+                    levels = entry.get(q) if isinstance(entry, Mapping) else None
+                    if not isinstance(levels, Mapping) or not all(
+                            _is_number(levels.get(k)) for k in ("medium", "low")):
+                        raise OptionError(f"detectors.calibration.{name}.{q} must hold numbers "
+                                          f"'medium' and 'low'; got {levels!r}")
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """Every rule of a :class:`TrialSpec` made explicit (:meth:`TrialSpec.resolve`).
+
+    Attributes:
+        sensor: the sensor's full configuration (``sim.bno055.SensorConfig``).
+        rate_hz: Hz, the rate the PSM is built at.
+        params: the PSM's parameters, the participant's ``m_b`` kg, ``l_b`` m, ``r_b`` m filled.
+        map_sha256: SHA-256 of the map file (checked when the map is loaded).
+        thresholds: detector name (in score order) -> constraint -> ``flag`` (flagged above) and
+            ``low`` (the PSM's low level; None for a one-flag detector).
+    """
+
+    sensor: SensorConfig
+    rate_hz: float
+    params: PSMParams
+    map_sha256: str
+    thresholds: dict[str, dict[str, dict[str, float | None]]]
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """Everything that determines one trial's result (module docstring). Validated on
+    construction; ``resolved`` is None until :meth:`resolve`."""
+
+    key: TrialKey = field(default_factory=TrialKey)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    sensor: SensorSpec = field(default_factory=SensorSpec)
+    psm: PSMSetup = field(default_factory=PSMSetup)
+    detectors: DetectorSpec = field(default_factory=DetectorSpec)
+    resolved: Resolved | None = None
+
+    def __post_init__(self) -> None:
+        for name, cls in (("key", TrialKey), ("simulation", SimulationConfig),
+                          ("sensor", SensorSpec), ("psm", PSMSetup), ("detectors", DetectorSpec)):
+            if not isinstance(getattr(self, name), cls):
+                raise OptionError(f"TrialSpec.{name} must be a {cls.__name__}; got "
+                                  f"{type(getattr(self, name)).__name__}")
+        if self.resolved is not None and self.resolved != _derive(self):
+            raise OptionError("TrialSpec.resolved does not match the spec's own rules (edit "
+                              "the spec, not its resolved part; or drop 'resolved')")
+
+    # -- resolution and overrides --
+
+    def resolve(self) -> TrialSpec:
+        """This spec with :class:`Resolved` filled (idempotent)."""
+        if self.resolved is not None:
+            return self
+        return dataclasses.replace(self, resolved=_derive(self))
+
+    @property
+    def is_resolved(self) -> bool:
+        return self.resolved is not None
+
+    def with_overrides(self, overrides: Mapping[str, Any] | None = None, /,
+                       **fields: Any) -> TrialSpec:
+        """A copy with dotted fields replaced, e.g. ``{"psm.params.horizon": 3,
+        "sensor.rate_hz": 12.0}`` or ``key=TrialKey(...)``; re-resolved if this spec was."""
+        changes = {**(overrides or {}), **fields}
+        spec = dataclasses.replace(self, resolved=None)
+        for dotted, value in changes.items():
+            spec = _replace_path(spec, dotted.split("."), value, dotted)
+        return spec.resolve() if self.resolved is not None else spec
+
+    # -- serialisation --
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dict (tuples as lists); ``resolved`` included when filled."""
+        out = {"format": SPEC_FORMAT, **{f.name: _plain(getattr(self, f.name))
+                                         for f in dataclasses.fields(self)}}
+        if self.resolved is None:
+            del out["resolved"]
+        return out
+
+    def to_json(self) -> str:
+        """Canonical JSON: sorted keys, two-space indent, floats as Python's shortest
+        round-trip form (the same bytes in every process); ends with a newline."""
+        return json.dumps(self.to_dict(), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+    def sha256(self) -> str:
+        """SHA-256 of :meth:`to_json` (the identity of the experiment)."""
+        return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TrialSpec:
+        if not isinstance(data, Mapping):
+            raise OptionError(f"spec: expected a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        fmt = data.pop("format", SPEC_FORMAT)
+        if fmt != SPEC_FORMAT:
+            raise OptionError(f"spec: format {fmt!r} is not supported (this code reads format "
+                              f"{SPEC_FORMAT})")
+        return _build(cls, data, "spec")
+
+    @classmethod
+    def from_json(cls, text: str) -> TrialSpec:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise OptionError(f"spec: not valid JSON ({exc})") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> TrialSpec:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise OptionError(f"spec: {str(path)!r} cannot be read ({exc.strerror})") from None
+        return cls.from_json(text)
+
+
+# ----- the trial ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """What :func:`run_trial` produced.
+
+    Attributes:
+        spec: the resolved spec it ran.
+        trial: the simulated trial (truth, labels, segments, stumbles).
+        recording: the BNO055 recording.
+        psm_frame: ``PSM.run``'s output, one row per recording row.
+        detectors: the PSM then each baseline as continuous scores at their thresholds, each
+            followed by its calibrated form if the spec calibrates it.
+        scored: (N,) bool, the frames scored (the PSM's error window filled), shared by all.
+        scores: each detector's :class:`~scenarios.evaluation.TrialScore`, in ``detectors``
+            order.
+    """
+
+    spec: TrialSpec
+    trial: SimulatedTrial
+    recording: Recording
+    psm_frame: pd.DataFrame
+    detectors: list[ScoredDetector]
+    scored: np.ndarray
+    scores: list[TrialScore]
+
+    def score(self, detector: str = PSM_DETECTOR) -> TrialScore:
+        for s in self.scores:
+            if s.detector == detector:
+                return s
+        raise KeyError(f"no detector {detector!r}; have {[s.detector for s in self.scores]}")
+
+
+def simulate_spec(spec: TrialSpec) -> SimulatedTrial:
+    """``sim.trial.simulate_trial`` of the spec's key and simulation config, with the IMU
+    sites its recording needs."""
+    return simulate_trial(spec.key, spec.simulation, sites=simulation_sites(spec.sensor.site))
+
+
+def record_spec(spec: TrialSpec, trial: SimulatedTrial | None = None) -> Recording:
+    """The spec's recording of ``trial`` (simulated now if None) through its sensor."""
+    spec = spec.resolve()
+    trial = simulate_spec(spec) if trial is None else trial
+    cfg = spec.resolved.sensor
+    # the preset's name (kept in the metadata) when the configuration is the preset's own
+    sensor = spec.sensor.preset if cfg == preset(spec.sensor.preset) else cfg
+    return record(trial, sensor, site=spec.sensor.site)
+
+
+def build_spec_psm(spec: TrialSpec):
+    """The spec's ``psm.model.PSM`` (``psm.factory.build_psm``: resolved rate, parameters with
+    the participant's body, the map checked against its hash, the orientation filter)."""
+    from psm.factory import build_psm
+
+    spec = spec.resolve()
+    r = spec.resolved
+    return build_psm(rate_hz=r.rate_hz, params=r.params, pmap=load_spec_map(spec),
+                     orientation=spec.psm.orientation)
+
+
+def load_spec_map(spec: TrialSpec):
+    """The spec's map, or None for the packaged one (``PSM`` loads it); a file whose SHA-256
+    differs from the resolved one is a one-line :class:`OptionError`."""
+    from psm.probability_map import load_map
+
+    ref = spec.psm.map
+    if spec.resolved is not None and _file_sha256(ref.file()) != spec.resolved.map_sha256:
+        raise OptionError(f"psm.map: {ref.file()} has changed since the spec was resolved "
+                          f"(SHA-256 differs from {spec.resolved.map_sha256[:16]}...)")
+    return None if ref.packaged else load_map(ref.path)
+
+
+def spec_detectors(spec: TrialSpec, recording: Recording, psm_frame: pd.DataFrame
+                   ) -> list[ScoredDetector]:
+    """The spec's detectors on ``recording`` (the PSM's from its output ``psm_frame``)."""
+    spec = spec.resolve()
+    params = spec.resolved.params
+    detectors = [psm_detector(psm_frame, params.eps_em, params.eps_ec, PSM_DETECTOR,
+                              spec.psm.score),
+                 *baseline_detectors(recording.frame, spec.detectors.baselines,
+                                     spec.detectors.baseline)]
+    calibration = spec.detectors.calibration
+    return with_calibration(detectors, None if calibration is None
+                            else {"detectors": calibration})
+
+
+def judge(spec: TrialSpec, recording: Recording, trial: SimulatedTrial | None = None
+          ) -> tuple[pd.DataFrame, list[ScoredDetector], np.ndarray, list[TrialScore]]:
+    """(PSM output, detectors, scored mask, scores) of the spec on ``recording``."""
+    psm_frame = build_spec_psm(spec).run(recording.frame)
+    detectors = spec_detectors(spec, recording, psm_frame)
+    scored = ~psm_frame["warmup"].to_numpy(dtype=bool)
+    scores = [score_trial(recording.frame, recording.metadata, d.flags(), scored,
+                          detector=d.name) for d in detectors]
+    return psm_frame, detectors, scored, scores
+
+
+def run_trial(spec: TrialSpec, stage=None) -> TrialResult:
+    """Simulate, record, run the PSM and score one trial as ``spec`` says.
+
+    ``stage``: optional callable given each stage's name (``simulate``, ``record``, ``psm``)
+    before it runs (a progress bar)."""
+    spec = spec.resolve()
+    stage = stage or (lambda name: None)
+    stage("simulate")
+    trial = simulate_spec(spec)
+    stage("record")
+    recording = record_spec(spec, trial)
+    stage("psm")
+    psm_frame, detectors, scored, scores = judge(spec, recording, trial)
+    return TrialResult(spec=spec, trial=trial, recording=recording, psm_frame=psm_frame,
+                       detectors=detectors, scored=scored, scores=scores)
+
+
+# ----- internals ---------------------------------------------------------------------------
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@functools.cache
+def _cached_sha256(path: str, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _file_sha256(path: Path) -> str:
+    try:
+        st = path.stat()
+    except OSError:
+        raise OptionError(f"psm.map: {str(path)!r} does not exist or cannot be read") from None
+    if not path.is_file():
+        raise OptionError(f"psm.map: {str(path)!r} is not a file")
+    return _cached_sha256(str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+def _derive(spec: TrialSpec) -> Resolved:
+    from psm.factory import body_params
+    from sim.participants import get_participant
+
+    cfg = spec.sensor.config()
+    rate = link_rate_hz(cfg) if spec.psm.rate == "link" else float(spec.psm.rate)
+    params = body_params(get_participant(spec.key.participant), spec.psm.params)
+    thresholds: dict[str, dict[str, dict[str, float | None]]] = {
+        PSM_DETECTOR: {q: {"flag": float(params.eps_em), "low": float(params.eps_ec)}
+                       for q in CONSTRAINTS}}
+    for name in spec.detectors.baselines:
+        thresholds[name] = {q: {"flag": float(SCORED_BASELINES[name].threshold), "low": None}
+                            for q in CONSTRAINTS}
+    for name, entry in (spec.detectors.calibration or {}).items():
+        if name in thresholds:
+            thresholds[name + CALIBRATED_SUFFIX] = {
+                q: {"flag": float(entry[q]["medium"]), "low": float(entry[q]["low"])}
+                for q in CONSTRAINTS}
+    return Resolved(sensor=cfg, rate_hz=float(rate), params=params,
+                    map_sha256=_file_sha256(spec.psm.map.file()), thresholds=thresholds)
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready form of a (nested) dataclass / tuple / dict value."""
+    if isinstance(value, SensorConfig):
+        return _plain(config_to_dict(value))
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise OptionError(f"spec: {value!r} cannot be written to JSON")
+    return value
+
+
+def _build(cls: type, data: Any, where: str) -> Any:
+    """``cls`` (a dataclass) from its :func:`_plain` dict; unknown or ill-typed fields are a
+    one-line :class:`OptionError` naming them."""
+    if cls is SensorConfig:
+        try:
+            return config_from_dict(data)
+        except (ValueError, TypeError) as exc:
+            raise OptionError(f"{where}: {exc}") from None
+    if not isinstance(data, Mapping):
+        raise OptionError(f"{where}: expected an object, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise OptionError(f"{where}: unknown field(s) {unknown}; allowed: {sorted(names)}")
+    kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except OptionError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise OptionError(f"{where}: {exc}") from None
+
+
+def _convert(hint: Any, value: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        options = [a for a in args if a is not type(None)]
+        if str in options and isinstance(value, str):
+            return value
+        for option in options:
+            if option is not str:
+                return _convert(option, value, where)
+        return value
+    if dataclasses.is_dataclass(hint):
+        return _build(hint, value, where)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise OptionError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise OptionError(f"{where}: expected {len(args)} values, got {len(value)}")
+        return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in
+                     enumerate(zip(args, value, strict=True)))
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise OptionError(f"{where}: expected an object, got {value!r}")
+        return {k: _convert(args[1], v, f"{where}.{k}") for k, v in value.items()}
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def _replace_path(obj: Any, path: list[str], value: Any, dotted: str) -> Any:
+    head, rest = path[0], path[1:]
+    if not dataclasses.is_dataclass(obj) or head not in {f.name for f in dataclasses.fields(obj)}:
+        allowed = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) \
+            else []
+        raise OptionError(f"override {dotted!r}: no field {head!r} here; allowed: "
+                          f"{', '.join(allowed)}")
+    new = value if not rest else _replace_path(getattr(obj, head), rest, value, dotted)
+    try:
+        return dataclasses.replace(obj, **{head: new})
+    except OptionError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise OptionError(f"override {dotted!r}: {exc}") from None

@@ -1,0 +1,95 @@
+"""``scenarios.spec``: the TrialSpec's round trip, canonical JSON, validation, overrides."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from psm.errors import OptionError
+from scenarios.spec import MapRef, PSMSetup, SensorSpec, TrialSpec
+from sim.trial import TrialKey
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _spec() -> TrialSpec:
+    return TrialSpec(key=TrialKey("p2", "fast", 3, 1, True),
+                     sensor=SensorSpec("paper-link", site="both"))
+
+
+def test_round_trip_unresolved_and_resolved():
+    spec = _spec()
+    assert TrialSpec.from_json(spec.to_json()) == spec
+    resolved = spec.resolve()
+    assert resolved.resolve() is resolved
+    back = TrialSpec.from_json(resolved.to_json())
+    assert back == resolved
+    assert back.to_json() == resolved.to_json()
+
+
+def test_resolve_makes_the_rules_explicit():
+    from psm.config import PSMParams
+    from sim.participants import get_participant
+
+    r = _spec().resolve().resolved
+    p2 = get_participant("p2")
+    assert (r.params.m_b, r.params.l_b, r.params.r_b) == (p2.m_b, p2.l_b, p2.r_b)
+    assert r.params.horizon == PSMParams().horizon
+    assert r.rate_hz == pytest.approx(12.0)          # the paper's 10-15 Hz polled link
+    assert len(r.map_sha256) == 64
+    assert r.thresholds["psm"]["orientation"] == {"flag": 0.022, "low": 0.035}
+    assert r.thresholds["angular_speed"]["velocity"] == {"flag": 3.1, "low": None}
+    doc = json.loads(_spec().resolve().to_json())
+    assert doc["resolved"]["rate_hz"] == r.rate_hz and doc["psm"]["rate"] == "link"
+
+
+def test_to_json_is_the_same_in_another_process():
+    code = ("from scenarios.spec import TrialSpec, SensorSpec; from sim.trial import TrialKey; "
+            "import sys; sys.stdout.write(TrialSpec(key=TrialKey('p2', 'fast', 3, 1, True), "
+            "sensor=SensorSpec('paper-link', site='both')).resolve().to_json())")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True, env={"PYTHONHASHSEED": "123", "PATH": ""}).stdout
+    assert out == _spec().resolve().to_json()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: SensorSpec(preset="nope"), "sensor.preset must be one of"),
+    (lambda: SensorSpec(rate_hz=250.0), "sensor.rate_hz must be a number in (0, 100]"),
+    (lambda: SensorSpec(site="head"), "sensor.site must be one of"),
+    (lambda: PSMSetup(rate="fast"), "psm.rate must be one of link"),
+    (lambda: PSMSetup(rate=0.0), "psm.rate must be a finite number"),
+    (lambda: PSMSetup(score="Z"), "psm.score must be one of"),
+    (lambda: TrialSpec(key="p1"), "TrialSpec.key must be a TrialKey"),
+    (lambda: TrialSpec().with_overrides({"psm.params.eps_em": -1.0}), "override 'psm.params"),
+    (lambda: TrialSpec().with_overrides({"psm.nope": 1}), "no field 'nope'"),
+    (lambda: TrialSpec.from_json("{"), "spec: not valid JSON"),
+    (lambda: TrialSpec.from_json('{"format": 99}'), "format 99 is not supported"),
+    (lambda: TrialSpec.from_json('{"key": {"speed": "warp"}}'), "speed must be one of"),
+    (lambda: TrialSpec.from_json('{"sensor": {"colour": 1}}'), "spec.sensor: unknown field"),
+    (lambda: TrialSpec(psm=PSMSetup(map=MapRef("/no/such.npz"))).resolve(), "psm.map:"),
+])
+def test_bad_values_are_one_line_option_errors(make, message):
+    with pytest.raises(OptionError) as info:
+        make()
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_an_edited_resolved_part_is_refused():
+    doc = json.loads(_spec().resolve().to_json())
+    doc["resolved"]["rate_hz"] = 100.0
+    with pytest.raises(OptionError, match="resolved does not match"):
+        TrialSpec.from_dict(doc)
+
+
+def test_overrides_re_resolve():
+    base = TrialSpec().resolve()
+    assert base.resolved.rate_hz == 100.0
+    polled = base.with_overrides({"sensor.rate_hz": 25.0, "psm.params.horizon": 3})
+    assert polled.resolved.rate_hz == 25.0 and polled.resolved.params.horizon == 3
+    assert polled.resolved.sensor.link.mode == "poll"
+    assert base.with_overrides(key=TrialKey("p3")).resolved.params.m_b != base.resolved.params.m_b
+    assert base.with_overrides({}) == base
