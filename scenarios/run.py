@@ -5,6 +5,7 @@
     python -m scenarios.run --speed fast --perturb [--participant p1] [--seed 0]
         [--sensor bno055] [--sensor-site chest|waist|both] [--map FILE] [--out DIR]
         [--video FILE.mp4]
+    python -m scenarios.run --spec runs/fast-perturbed-0/config.json --out again
 
 simulates the trial (``sim.trial.simulate_trial``), records it through the simulated BNO055
 (``sim.recording.record``), runs the PSM on the recording (``psm.model.PSM`` with the
@@ -17,7 +18,11 @@ into ``--out`` (default ``runs/<speed>-<perturbed|clean>-<seed>/``):
 ``psm.parquet``             the PSM's output, one row per recording row (``psm.model.COLUMNS``)
 ``summary.json``            ``TrialScore.summary()`` keys of the PSM at top level, plus
                             ``segments``, ``key``, ``perturbations`` and ``baselines``
-``config.json``             the resolved configuration (key, sensor, PSMParams, map, version)
+``config.json``             the resolved trial spec (``scenarios.spec.TrialSpec.to_json``:
+                            key, simulation, sensor, PSM set-up and map, detectors);
+                            ``--spec config.json`` runs the same trial again
+``run.json``                what ran it: command, version, provenance, participant, model
+                            hash, map provenance, render settings
 ``trunk.png``               true trunk angles and angular velocity, segments and stumbles
 ``sensor.png``              measured vs true sensor signals (``sim.sensor_figures``)
 ``psm_tracking.png``        measured vs pendulum orientation and angular velocity
@@ -44,8 +49,12 @@ import json
 import logging
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from scenarios.spec import TrialSpec
 
 COMMAND = "scenarios.run"
 COMPUTE_STAGES: tuple[str, ...] = ("simulate", "record", "psm", "score")
@@ -61,12 +70,7 @@ FRAME_WIDTH, FRAME_HEIGHT = 480, 360
 class RunOptions:
     """The resolved command-line options."""
 
-    speed: str
-    perturb: bool
-    participant: str
-    seed: int
-    sensor: str
-    sensor_site: str
+    spec: TrialSpec
     map_path: Path | None
     out: Path
     video: Path | None
@@ -123,6 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--map", type=Path, default=None, metavar="FILE",
                         help="probability map .npz (psm.probability_map); default: the packaged "
                              "map (psm.default_map)")
+    parser.add_argument("--spec", type=Path, default=None, metavar="CONFIG.json",
+                        help="run the trial a spec file says (a run's config.json, "
+                             "scenarios.spec.TrialSpec): reproduces that run; not combined with "
+                             "the trial options above")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="output folder; default runs/<speed>-<perturbed|clean>-<seed>/")
     parser.add_argument("--overwrite", action="store_true",
@@ -160,9 +168,11 @@ def resolve_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -
     from psm.output_folder import check_output_folder
     from scenarios.seeds import check_evaluation_seed
 
-    out = args.out if args.out is not None else default_out(args.speed, args.perturb, args.seed)
+    spec = _spec_of(parser, args)
+    key = spec.key
+    out = args.out if args.out is not None else default_out(key.speed, key.perturb, key.seed)
     try:
-        check_evaluation_seed(args.seed)
+        check_evaluation_seed(key.seed)
         out = check_output_folder(out, command=COMMAND, overwrite=args.overwrite)
     except PsmTestbedError as exc:
         parser.error(str(exc))
@@ -180,12 +190,41 @@ def resolve_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -
         if importlib.util.find_spec("imageio_ffmpeg") is None:
             parser.error("argument --video: needs imageio-ffmpeg, in the [video] extra: "
                          "pip install 'psm-testbed[video]'")
+    map_path = None if spec.psm.map.path is None else Path(spec.psm.map.path)
+    return RunOptions(spec=spec, map_path=map_path, out=out, video=video,
+                      progress=not args.no_progress, overwrite=args.overwrite)
+
+
+TRIAL_OPTIONS: tuple[str, ...] = ("speed", "perturb", "participant", "seed", "sensor",
+                                  "sensor_site", "map")
+"""The options a ``--spec`` file replaces."""
+
+
+def _spec_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> TrialSpec:
+    """The resolved spec of the options (or of ``--spec``); ``parser.error`` on bad input."""
+    from psm.errors import PsmTestbedError
+    from scenarios.spec import MapRef, PSMSetup, SensorSpec, TrialSpec
+    from sim.trial import TrialKey
+
+    if args.spec is not None:
+        given = [f"--{name.replace('_', '-')}" for name in TRIAL_OPTIONS
+                 if getattr(args, name) != parser.get_default(name)]
+        if given:
+            parser.error(f"argument --spec: the spec file sets the trial; drop {', '.join(given)}")
+        try:
+            return TrialSpec.from_file(args.spec).resolve()
+        except PsmTestbedError as exc:
+            parser.error(f"argument --spec: {exc}")
     if args.map is not None and not args.map.is_file():
         parser.error(f"argument --map: {args.map} is not a file")
-    return RunOptions(speed=args.speed, perturb=args.perturb, participant=args.participant,
-                      seed=args.seed, sensor=args.sensor, sensor_site=args.sensor_site,
-                      map_path=args.map, out=out, video=video, progress=not args.no_progress,
-                      overwrite=args.overwrite)
+    try:
+        key = TrialKey(participant=args.participant, speed=args.speed, seed=args.seed, trial=0,
+                       perturb=args.perturb)
+        return TrialSpec(key=key, sensor=SensorSpec(preset=args.sensor, site=args.sensor_site),
+                         psm=PSMSetup(map=MapRef(None if args.map is None
+                                                 else os.path.abspath(args.map)))).resolve()
+    except PsmTestbedError as exc:
+        parser.error(str(exc))
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -235,23 +274,17 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
 
 
 def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) -> Path | None:
-    """Simulate, record, run the PSM, score, print, and build the output in ``tmp``; returns
-    the finished temporary video (renamed into place after the folder) or None."""
+    """Run the trial (``scenarios.spec.run_trial``), print, and build the output in ``tmp``;
+    returns the finished temporary video (renamed into place after the folder) or None."""
     import pyarrow.parquet as pq
 
     from psm.cli_common import stage_progress
     from psm.probability_map import MapFileError
     from psm.provenance import provenance
-    from scenarios.evaluation import baseline_detectors, psm_detector, trial_threshold_free
+    from scenarios.evaluation import trial_threshold_free
     from scenarios.keyframes import write_keyframes, write_video
-    from scenarios.pipeline import (
-        PSM_DETECTOR,
-        EvaluationConfig,
-        flags_of_detectors,
-        psm_for_recording,
-        score_detectors,
-    )
     from scenarios.schema import psm_output_table
+    from scenarios.spec import PSM_DETECTOR, build_spec_psm, run_trial
     from scenarios.trial_figures import (
         plot_psm_errors,
         plot_psm_tracking,
@@ -264,40 +297,27 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
         format_segment_table,
         segment_stats,
     )
-    from sim.bno055 import config_to_dict, preset
-    from sim.recording import package_version, record, simulation_sites, write_recording
+    from sim.recording import package_version, write_recording
     from sim.sensor_figures import plot_measured_vs_true
-    from sim.trial import SimulationConfig, TrialKey, simulate_trial
     from sim.world import build_model
 
-    key = TrialKey(participant=opts.participant, speed=opts.speed, seed=opts.seed, trial=0,
-                   perturb=opts.perturb)
-    sim_config = SimulationConfig()
+    spec = opts.spec
+    key = spec.key
     _log.info("simulating %s", key.name())
+    try:
+        psm = build_spec_psm(spec)  # the map is read (and checked) before the simulation
+    except MapFileError as exc:
+        parser.error(f"argument --map: {exc}")
+    params, rate_hz = psm.params, psm.rate_hz
     with stage_progress(COMPUTE_STAGES, enabled=opts.progress, desc=key.name()) as stage:
-        stage("simulate")
-        trial = simulate_trial(key, sim_config, sites=simulation_sites(opts.sensor_site))
-        stage("record")
-        recording = record(trial, opts.sensor, site=opts.sensor_site)
-        eval_config = EvaluationConfig()
-        try:
-            psm = psm_for_recording(recording, eval_config.base_params, pmap)
-        except MapFileError as exc:
-            parser.error(f"argument --map: {exc}")
-        params = psm.params
-        stage("psm")
-        psm_frame = psm.run(recording.frame)
-        frame, meta = recording.frame, recording.metadata
-        stage("score")
-        detectors, scored = flags_of_detectors(recording, psm_frame, eval_config)
-    flags = detectors[PSM_DETECTOR]
-    scores = {s.detector: s for s in score_detectors(recording, detectors, scored)}
+        result = run_trial(spec, stage=stage)
+    trial, recording, psm_frame = result.trial, result.recording, result.psm_frame
+    frame, meta, scored = recording.frame, recording.metadata, result.scored
+    flags = result.detectors[0].flags()
+    scores = {s.detector: s for s in result.scores}
     psm_score = scores.pop(PSM_DETECTOR)
     baselines = {name: s.summary() for name, s in scores.items()}
-    threshold_free = trial_threshold_free(
-        frame, meta, [psm_detector(psm_frame, params.eps_em, params.eps_ec, PSM_DETECTOR),
-                      *baseline_detectors(frame, eval_config.baselines, eval_config.baseline)],
-        scored)
+    threshold_free = trial_threshold_free(frame, meta, result.detectors, scored)
     stats = segment_stats(frame, trial.segments, flags, scored)
     summary = {**psm_score.summary(),
                "key": key.to_dict(),
@@ -309,22 +329,16 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
                "baselines": baselines,
                "threshold_free": threshold_free,
                "mujoco_warnings": trial.warnings}
-    config = {"command": COMMAND,
-              "package_version": package_version(),
-              "provenance": provenance(),
-              "key": key.to_dict(),
-              "simulation": asdict(sim_config),
-              "participant": trial.participant.to_dict(),
-              "model_hash": trial.model_hash,
-              "sensor_preset": opts.sensor,
-              "sensor_site": opts.sensor_site,
-              "sensor": config_to_dict(preset(opts.sensor)),
-              "psm": {"rate_hz": psm.rate_hz, "params": params.to_dict(),
-                      "map": _map_provenance(pmap, opts.map_path)},
-              "baselines": asdict(eval_config.baseline),
-              "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
-                         "video_fps": VIDEO_FPS,
-                         "video": str(opts.video) if opts.video else None}}
+    run_info = {"command": COMMAND,
+                "package_version": package_version(),
+                "provenance": provenance(),
+                "spec_sha256": spec.sha256(),
+                "participant": trial.participant.to_dict(),
+                "model_hash": trial.model_hash,
+                "map": _map_provenance(pmap, opts.map_path),
+                "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
+                           "video_fps": VIDEO_FPS,
+                           "video": str(opts.video) if opts.video else None}}
 
     print()
     print(format_segment_table(stats))
@@ -347,18 +361,19 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
         stages = WRITE_STAGES if opts.video is not None else WRITE_STAGES[:-1]
         with stage_progress(stages, enabled=opts.progress, desc="writing") as stage:
             stage("data")
-            recording.metadata["provenance"] = config["provenance"]
+            recording.metadata["provenance"] = run_info["provenance"]
             write_recording(tmp / "recording.parquet", recording)
-            pq.write_table(psm_output_table(psm_frame, {"psm_output": config}),
-                           tmp / "psm.parquet")
+            pq.write_table(psm_output_table(psm_frame, {"psm_output": {
+                "spec": spec.to_dict(), "run": run_info}}), tmp / "psm.parquet")
             _write_json(tmp / "summary.json", summary)
-            _write_json(tmp / "config.json", config)
+            (tmp / "config.json").write_text(spec.to_json(), encoding="utf-8")
+            _write_json(tmp / "run.json", run_info)
             stage("figures")
             plot_trunk(frame, segs, perts, tmp / "trunk.png", title=title)
             plot_measured_vs_true(frame, tmp / "sensor.png",
-                                  title=f"{title}: measured ({opts.sensor}) vs true")
+                                  title=f"{title}: measured ({spec.sensor.preset}) vs true")
             plot_psm_tracking(psm_frame, segs, perts, tmp / "psm_tracking.png", title=title)
-            plot_psm_errors(psm_frame, params, psm.rate_hz, perts, tmp / "psm_errors.png",
+            plot_psm_errors(psm_frame, params, rate_hz, perts, tmp / "psm_errors.png",
                             title=title)
             plot_safety_levels(frame, psm_frame, segs, perts, tmp / "safety_levels.png",
                                title=title)

@@ -410,10 +410,13 @@ def spec_detectors(spec: TrialSpec, recording: Recording, psm_frame: pd.DataFram
                             else {"detectors": calibration})
 
 
-def judge(spec: TrialSpec, recording: Recording, trial: SimulatedTrial | None = None
+def judge(spec: TrialSpec, recording: Recording, stage=None
           ) -> tuple[pd.DataFrame, list[ScoredDetector], np.ndarray, list[TrialScore]]:
-    """(PSM output, detectors, scored mask, scores) of the spec on ``recording``."""
+    """(PSM output, detectors, scored mask, scores) of the spec on ``recording`` (a recording
+    of the spec's trial and sensor, e.g. :func:`record_spec`'s or one read back from disk)."""
     psm_frame = build_spec_psm(spec).run(recording.frame)
+    if stage is not None:
+        stage("score")
     detectors = spec_detectors(spec, recording, psm_frame)
     scored = ~psm_frame["warmup"].to_numpy(dtype=bool)
     scores = [score_trial(recording.frame, recording.metadata, d.flags(), scored,
@@ -424,8 +427,8 @@ def judge(spec: TrialSpec, recording: Recording, trial: SimulatedTrial | None = 
 def run_trial(spec: TrialSpec, stage=None) -> TrialResult:
     """Simulate, record, run the PSM and score one trial as ``spec`` says.
 
-    ``stage``: optional callable given each stage's name (``simulate``, ``record``, ``psm``)
-    before it runs (a progress bar)."""
+    ``stage``: optional callable given each stage's name (``simulate``, ``record``, ``psm``,
+    ``score``) before it runs (a progress bar)."""
     spec = spec.resolve()
     stage = stage or (lambda name: None)
     stage("simulate")
@@ -433,7 +436,7 @@ def run_trial(spec: TrialSpec, stage=None) -> TrialResult:
     stage("record")
     recording = record_spec(spec, trial)
     stage("psm")
-    psm_frame, detectors, scored, scores = judge(spec, recording, trial)
+    psm_frame, detectors, scored, scores = judge(spec, recording, stage)
     return TrialResult(spec=spec, trial=trial, recording=recording, psm_frame=psm_frame,
                        detectors=detectors, scored=scored, scores=scores)
 
@@ -519,9 +522,7 @@ def _build(cls: type, data: Any, where: str) -> Any:
     kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}
     try:
         return cls(**kwargs)
-    except OptionError:
-        raise
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError) as exc:  # OptionError included
         raise OptionError(f"{where}: {exc}") from None
 
 

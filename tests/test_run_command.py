@@ -17,7 +17,6 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from psm.config import PSMParams
 from scenarios import run as run_cmd
 from scenarios.evaluation import psm_flags, score_trial
 from scenarios.keyframes import (
@@ -35,7 +34,7 @@ from sim.recording import read_recording
 
 FIGURES = ("trunk.png", "sensor.png", "psm_tracking.png", "psm_errors.png", "safety_levels.png",
            "keyframes.png")
-FILES = ("recording.parquet", "psm.parquet", "summary.json", "config.json", *FIGURES,
+FILES = ("recording.parquet", "psm.parquet", "summary.json", "config.json", "run.json", *FIGURES,
          ".psm-testbed-output.json")  # psm.output_folder's marker: the set is complete
 CONSTRAINTS = ("orientation", "velocity")
 
@@ -124,18 +123,53 @@ def test_summary_agrees_with_the_written_files(perturbed):
         assert s["baselines"]["always_safe"][f"success_{q}"] == pytest.approx(100 * safe.mean())
 
 
-def test_config_json_is_the_resolved_configuration(perturbed):
+def test_config_json_is_the_resolved_spec_and_run_json_what_ran_it(perturbed):
+    from scenarios.spec import TrialSpec
+
     out, _ = perturbed
-    c = json.loads((out / "config.json").read_text())
+    text = (out / "config.json").read_text()
+    spec = TrialSpec.from_json(text)
+    assert spec.is_resolved and spec.to_json() == text  # canonical: the file is to_json()
     p1 = get_participant("p1")
-    assert c["command"] == "scenarios.run"
-    assert c["key"]["speed"] == "fast" and c["key"]["perturb"] is True
-    assert c["sensor_preset"] == "bno055" and isinstance(c["sensor"], dict)
-    params = PSMParams.from_dict(c["psm"]["params"])
+    assert spec.key.speed == "fast" and spec.key.perturb is True
+    assert spec.sensor.preset == "bno055" and spec.psm.map.packaged
+    params = spec.resolved.params
     assert (params.m_b, params.l_b) == (p1.m_b, p1.l_b)
-    assert c["psm"]["map"]["packaged_default"] is True
-    assert c["psm"]["map"]["provenance"]
-    assert c["package_version"]
+    assert spec.resolved.rate_hz == 100.0
+    run = json.loads((out / "run.json").read_text())
+    assert run["command"] == "scenarios.run" and run["package_version"]
+    assert run["spec_sha256"] == spec.sha256()
+    assert run["map"]["packaged_default"] is True and run["map"]["provenance"]
+
+
+def test_psm_parquet_equals_run_trial_of_its_config_json(perturbed):
+    """The command is a thin layer: run_trial of its config.json gives its PSM output and its
+    scores bit for bit."""
+    from scenarios.spec import TrialSpec, run_trial
+
+    out, _ = perturbed
+    result = run_trial(TrialSpec.from_json((out / "config.json").read_text()))
+    written = pd.read_parquet(out / "psm.parquet")
+    pd.testing.assert_frame_equal(written, result.psm_frame, check_categorical=False,
+                                  check_dtype=False, check_exact=True)
+    summary = json.loads((out / "summary.json").read_text())
+    psm = result.score("psm").summary()
+    assert json.loads(json.dumps(psm)) == {k: summary[k] for k in psm}
+
+
+def test_spec_option_reproduces_a_run_and_refuses_trial_options(perturbed, tmp_path, capsys):
+    out, _ = perturbed
+    again = tmp_path / "again"
+    with pytest.raises(SystemExit) as info:
+        run_cmd.main(["--spec", str(out / "config.json"), "--speed", "slow", "--out",
+                      str(again)])
+    assert info.value.code == 2
+    assert "drop --speed" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"key": {"speed": "warp"}}')
+    with pytest.raises(SystemExit):
+        run_cmd.main(["--spec", str(bad), "--out", str(again)])
+    assert "argument --spec: spec.key: speed must be one of" in capsys.readouterr().err
 
 
 def test_figures_are_pngs_and_keyframes_has_one_tile_per_segment(perturbed):
@@ -338,13 +372,14 @@ def test_parquet_outputs_match_the_documented_schemas_and_carry_provenance(pertu
     docs = documented_schemas((Path(__file__).resolve().parents[1] / "docs" / "datasets.md")
                               .read_text("utf-8"))
     config = json.loads((out / "config.json").read_text())
+    run = json.loads((out / "run.json").read_text())
     for name, section in (("recording.parquet", "Recording"), ("psm.parquet", "PSM output")):
         schema = pq.read_schema(out / name)
         assert schema_differences(schema, docs[section]) == [], name
         meta = json.loads(schema.metadata[b"psm_testbed"])
         made_by = meta["provenance"] if name == "recording.parquet" else (
-            meta["psm_output"]["provenance"])
-        assert made_by == config["provenance"]
+            meta["psm_output"]["run"]["provenance"])
+        assert made_by == run["provenance"]
         assert {"psm_testbed", "mujoco", "numpy", "scipy", "python"} <= set(made_by["versions"])
     psm_meta = json.loads(pq.read_schema(out / "psm.parquet").metadata[b"psm_testbed"])
-    assert psm_meta["psm_output"] == config  # the resolved configuration of the run
+    assert psm_meta["psm_output"] == {"spec": config, "run": run}  # the resolved spec
