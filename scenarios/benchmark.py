@@ -72,18 +72,15 @@ from scenarios.evaluation import (
     PooledScore,
     ScoredDetector,
     TrialScore,
-    baseline_detectors,
     collect_evidence,
     pool_evidence,
-    psm_detector,
     score_trial,
     stumble_windows,
-    with_calibration,
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.metric_figures import curve_figures
-from scenarios.pipeline import PSM_DETECTOR, EvaluationConfig, run_psm, simulate_and_record
 from scenarios.seeds import EVALUATION_SEED, check_seed
+from scenarios.spec import PSM_DETECTOR, DetectorSpec, SensorSpec, TrialSpec, judge, run_trial
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
@@ -209,19 +206,32 @@ class BenchResult:
     detectors: dict[str, tuple[str, dict, dict | None]] = field(default_factory=dict)
 
 
-def judge_recording(rec, calibration: dict | None = None,
-                    config: EvaluationConfig | None = None
+def benchmark_spec(sensor: str = "bno055", calibration: dict | None = None) -> TrialSpec:
+    """The resolved :class:`~scenarios.spec.TrialSpec` every benchmark trial runs, its key
+    aside (set per trial with ``with_overrides(key=...)``): the ``sensor`` preset at its own
+    link rate, the PSM at Table I with the participant's body and the packaged map, every
+    scored baseline, and the calibrated thresholds of ``calibration`` (``calibration.json``)
+    if given."""
+    entries = None if calibration is None else {
+        name: {q: {k: (entry.get(q) or {}).get(k) for k in ("medium", "low")}
+               for q in CONSTRAINTS}
+        for name, entry in calibration["detectors"].items()}
+    return TrialSpec(sensor=SensorSpec(preset=sensor),
+                     detectors=DetectorSpec(calibration=entries)).resolve()
+
+
+def judge_recording(rec, calibration: dict | None = None, spec: TrialSpec | None = None
                     ) -> tuple[list[ScoredDetector], np.ndarray]:
-    """The PSM (``scenarios.pipeline.run_psm``: Table I, the participant's body) and every
-    baseline on ``rec`` as continuous scores at their Table I / published thresholds, each
-    followed by its calibrated form when ``calibration`` has one; and the scored mask (the PSM's
-    error window filled) shared by all."""
-    cfg = config or EvaluationConfig()
-    psm_frame = run_psm(rec, None, cfg)
-    params = cfg.base_params
-    detectors = [psm_detector(psm_frame, params.eps_em, params.eps_ec, PSM_DETECTOR),
-                 *baseline_detectors(rec.frame, cfg.baselines, cfg.baseline)]
-    return with_calibration(detectors, calibration), ~psm_frame["warmup"].to_numpy(dtype=bool)
+    """The PSM and every baseline of ``spec`` (default :func:`benchmark_spec` of the
+    recording's sensor preset and ``calibration``; its key is the recording's) on ``rec`` as
+    continuous scores at their Table I / published thresholds, each followed by its calibrated
+    form when there is one; and the scored mask (the PSM's error window filled) shared by all
+    (``scenarios.spec.judge``)."""
+    if spec is None:
+        spec = benchmark_spec(rec.metadata.get("sensor_preset") or "bno055", calibration)
+    spec = spec.with_overrides(key=TrialKey(**rec.metadata["key"]))
+    _, detectors, scored, _ = judge(spec, rec)
+    return detectors, scored
 
 
 def _base_name(name: str) -> str:
@@ -229,25 +239,23 @@ def _base_name(name: str) -> str:
 
 
 def evaluate_pair(task: BenchTask) -> BenchResult:
-    """Simulate, record and score both runs of a trial (PSM first, then the baselines)."""
-    clean = simulate_and_record(task.clean, task.sensor)
-    perturbed = simulate_and_record(task.perturbed, task.sensor)
-    clean_dets, clean_scored = judge_recording(clean, task.calibration)
-    pert_dets, pert_scored = judge_recording(perturbed, task.calibration)
-    scores = [score_trial(clean.frame, clean.metadata, d.flags(), clean_scored, detector=d.name)
-              for d in clean_dets]
-    scores += [score_trial(perturbed.frame, perturbed.metadata, d.flags(), pert_scored,
-                           detector=d.name) for d in pert_dets]
-    at_stumbles = {**clean.metadata, "perturbations": perturbed.metadata["perturbations"]}
-    twin = [score_trial(clean.frame, at_stumbles, d.flags(), clean_scored, detector=d.name)
-            for d in clean_dets]
-    windows = stumble_windows(perturbed.metadata)
-    evidence = [collect_evidence(clean.frame, clean.metadata, d, clean_scored, windows)
-                for d in clean_dets if d.name == _base_name(d.name)]
-    evidence += [collect_evidence(perturbed.frame, perturbed.metadata, d, pert_scored)
-                 for d in pert_dets if d.name == _base_name(d.name)]
+    """Run both trials of a pair (``scenarios.spec.run_trial`` of :func:`benchmark_spec`) and
+    collect their scores (PSM first, then the baselines), the twin events and the evidence."""
+    base = benchmark_spec(task.sensor, task.calibration)
+    clean = run_trial(base.with_overrides(key=task.clean))
+    pert = run_trial(base.with_overrides(key=task.perturbed))
+    crec, prec = clean.recording, pert.recording
+    scores = [*clean.scores, *pert.scores]
+    at_stumbles = {**crec.metadata, "perturbations": prec.metadata["perturbations"]}
+    twin = [score_trial(crec.frame, at_stumbles, d.flags(), clean.scored, detector=d.name)
+            for d in clean.detectors]
+    windows = stumble_windows(prec.metadata)
+    evidence = [collect_evidence(crec.frame, crec.metadata, d, clean.scored, windows)
+                for d in clean.detectors if d.name == _base_name(d.name)]
+    evidence += [collect_evidence(prec.frame, prec.metadata, d, pert.scored)
+                 for d in pert.detectors if d.name == _base_name(d.name)]
     detectors = {d.name: (_base_name(d.name), d.thresholds, d.low_thresholds)
-                 for d in clean_dets}
+                 for d in clean.detectors}
     return BenchResult(scores=scores, twin_events=twin, evidence=evidence, detectors=detectors)
 
 

@@ -9,7 +9,8 @@
 Every participant x speed x trial is simulated **without** stumbles from the calibration seed
 namespace (``scenarios.seeds.CALIBRATION_SEED``, never scored by ``benchmark``, ``sweep`` or
 ``run``), recorded through the simulated BNO055 and judged exactly as the benchmark judges
-(``scenarios.benchmark.judge_recording``: the PSM and every baseline as continuous scores). For
+(``scenarios.spec.run_trial`` of ``scenarios.benchmark.benchmark_spec``: the PSM and every
+baseline as continuous scores). For
 every detector and constraint the threshold is the lowest one at which false alarms on these
 clean trials stay within the budget, for every higher threshold too
 (``psm.metrics.threshold_for_budget``). A *false alarm* is an episode of ``score > threshold``
@@ -36,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from psm.metrics import threshold_for_budget
-from scenarios.benchmark import BenchmarkConfig, judge_recording
+from scenarios.benchmark import BenchmarkConfig, benchmark_spec
 from scenarios.cli import (
     add_common_options,
     add_executor_options,
@@ -53,8 +54,8 @@ from scenarios.evaluation import (
     collect_evidence,
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
-from scenarios.pipeline import EvaluationConfig, simulate_and_record
 from scenarios.seeds import CALIBRATION_SEED
+from scenarios.spec import run_trial
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
 from sim.trial import TrialKey
@@ -80,9 +81,10 @@ class CalibrationTask:
 
 def clean_evidence(task: CalibrationTask) -> list[Evidence]:
     """Every detector's evidence on one clean calibration trial."""
-    rec = simulate_and_record(task.key, task.sensor)
-    detectors, scored = judge_recording(rec)
-    return [collect_evidence(rec.frame, rec.metadata, d, scored) for d in detectors]
+    result = run_trial(benchmark_spec(task.sensor).with_overrides(key=task.key))
+    rec = result.recording
+    return [collect_evidence(rec.frame, rec.metadata, d, result.scored)
+            for d in result.detectors]
 
 
 def thresholds_from_evidence(evidence: list[Evidence], budget: FalseAlarmBudget) -> dict:
@@ -131,7 +133,7 @@ def calibrate(config: BenchmarkConfig, budget: FalseAlarmBudget, executor: Execu
     evidence = [e for r in results for e in r]
     detectors = thresholds_from_evidence(evidence, budget)
     hours = sum(e.clean_hours for e in evidence if e.detector == evidence[0].detector)
-    eval_config = EvaluationConfig()
+    spec = benchmark_spec(config.sensor)
     return {
         "kind": KIND, "format": FORMAT,
         "budget": {"medium_per_hour": budget.medium_per_hour,
@@ -139,9 +141,9 @@ def calibrate(config: BenchmarkConfig, budget: FalseAlarmBudget, executor: Execu
         "seed_namespace": config.namespace, "base_seed": config.seed,
         "sensor": config.sensor,
         "trials": [k.to_dict() for k in keys], "clean_hours": hours,
-        "psm": {"params": eval_config.base_params.to_dict(),
+        "psm": {"params": spec.psm.params.to_dict(),
                 "note": "the participant's own m_b, l_b, r_b replace these per trial"},
-        "baseline_config": asdict(eval_config.baseline),
+        "baseline_config": asdict(spec.detectors.baseline),
         "code_version": code_version(),
         "detectors": _finite(detectors),
     }

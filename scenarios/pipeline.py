@@ -29,14 +29,12 @@ from psm.orientation import OrientationConfig
 from psm.probability_map import ProbabilityMap
 from scenarios.baselines import BASELINES, BaselineConfig
 from scenarios.evaluation import TrialScore, psm_flags, same_flags, score_trial
+from scenarios.spec import PSM_DETECTOR
 from sim.bno055.config import config_from_dict
 from sim.participants import Participant
 from sim.recording import Recording, record
 from sim.sensor_stream import link_rate_hz
 from sim.trial import SimulationConfig, TrialKey, simulate_trial
-
-PSM_DETECTOR: str = "psm"
-"""Detector name of the PSM in score rows."""
 
 
 def psm_params_for(participant: Participant | dict, base: PSMParams | None = None) -> PSMParams:

@@ -93,3 +93,41 @@ def test_overrides_re_resolve():
     assert polled.resolved.sensor.link.mode == "poll"
     assert base.with_overrides(key=TrialKey("p3")).resolved.params.m_b != base.resolved.params.m_b
     assert base.with_overrides({}) == base
+
+
+def test_run_trial_is_the_checksummed_chain():
+    """run_trial composes simulate_trial -> record -> psm_for_recording -> the scoring that
+    tests/test_checksums.py pins: the same PSM output and score rows, bit for bit."""
+    import pandas as pd
+
+    from scenarios.pipeline import flags_of_detectors, psm_for_recording, score_detectors
+    from scenarios.spec import run_trial
+    from sim.recording import record
+    from sim.trial import simulate_trial
+
+    key = TrialKey("p1", "fast", 0, 0, True)
+    result = run_trial(TrialSpec(key=key))
+    rec = record(simulate_trial(key), "bno055")
+    pd.testing.assert_frame_equal(result.recording.frame, rec.frame, check_exact=True)
+    assert result.recording.metadata == rec.metadata
+    psm_frame = psm_for_recording(rec).run(rec.frame)
+    pd.testing.assert_frame_equal(result.psm_frame, psm_frame, check_exact=True)
+    expected = score_detectors(rec, *flags_of_detectors(rec, psm_frame))
+    assert [s.rows() for s in result.scores] == [s.rows() for s in expected]
+    assert [d.name for d in result.detectors] == list(result.spec.resolved.thresholds)
+    for d in result.detectors:
+        t = result.spec.resolved.thresholds[d.name]
+        assert {q: t[q]["flag"] for q in t} == d.thresholds
+
+
+def test_calibrated_thresholds_are_scored_and_resolved():
+    from scenarios.benchmark import benchmark_spec
+
+    entry = {q: {"medium": 0.5, "low": 0.9, "fa_per_hour_medium": 1.0} for q in
+             ("orientation", "velocity")}
+    spec = benchmark_spec("bno055", {"detectors": {"psm": entry, "tilt_change": entry}})
+    assert list(spec.resolved.thresholds)[-2:] == ["tilt_change", "tilt_change (calibrated)"]
+    assert spec.resolved.thresholds["psm (calibrated)"]["velocity"] == {"flag": 0.5, "low": 0.9}
+    assert TrialSpec.from_json(spec.to_json()) == spec
+    with pytest.raises(OptionError, match="detectors.calibration.psm.orientation"):
+        benchmark_spec("bno055", {"detectors": {"psm": {"orientation": {"medium": 1.0}}}})
