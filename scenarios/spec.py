@@ -470,17 +470,18 @@ def _derive(spec: TrialSpec) -> Resolved:
     cfg = spec.sensor.config()
     rate = link_rate_hz(cfg) if spec.psm.rate == "link" else float(spec.psm.rate)
     params = body_params(get_participant(spec.key.participant), spec.psm.params)
-    thresholds: dict[str, dict[str, dict[str, float | None]]] = {
-        PSM_DETECTOR: {q: {"flag": float(params.eps_em), "low": float(params.eps_ec)}
-                       for q in CONSTRAINTS}}
-    for name in spec.detectors.baselines:
-        thresholds[name] = {q: {"flag": float(SCORED_BASELINES[name].threshold), "low": None}
-                            for q in CONSTRAINTS}
-    for name, entry in (spec.detectors.calibration or {}).items():
-        if name in thresholds:
+    flag_low = {PSM_DETECTOR: (float(params.eps_em), float(params.eps_ec)),
+                **{name: (float(SCORED_BASELINES[name].threshold), None)
+                   for name in spec.detectors.baselines}}
+    calibration = spec.detectors.calibration or {}
+    # in score order: each detector, then its calibrated form (scenarios.evaluation)
+    thresholds: dict[str, dict[str, dict[str, float | None]]] = {}
+    for name, (flag, low) in flag_low.items():
+        thresholds[name] = {q: {"flag": flag, "low": low} for q in CONSTRAINTS}
+        if name in calibration:
             thresholds[name + CALIBRATED_SUFFIX] = {
-                q: {"flag": float(entry[q]["medium"]), "low": float(entry[q]["low"])}
-                for q in CONSTRAINTS}
+                q: {"flag": float(calibration[name][q]["medium"]),
+                    "low": float(calibration[name][q]["low"])} for q in CONSTRAINTS}
     return Resolved(sensor=cfg, rate_hz=float(rate), params=params,
                     map_sha256=_file_sha256(spec.psm.map.file()), thresholds=thresholds)
 

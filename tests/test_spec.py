@@ -126,8 +126,10 @@ def test_calibrated_thresholds_are_scored_and_resolved():
     entry = {q: {"medium": 0.5, "low": 0.9, "fa_per_hour_medium": 1.0} for q in
              ("orientation", "velocity")}
     spec = benchmark_spec("bno055", {"detectors": {"psm": entry, "tilt_change": entry}})
-    assert list(spec.resolved.thresholds)[-2:] == ["tilt_change", "tilt_change (calibrated)"]
+    names = list(spec.resolved.thresholds)
+    assert names[:2] == ["psm", "psm (calibrated)"]
+    assert names[names.index("tilt_change") + 1] == "tilt_change (calibrated)"
     assert spec.resolved.thresholds["psm (calibrated)"]["velocity"] == {"flag": 0.5, "low": 0.9}
     assert TrialSpec.from_json(spec.to_json()) == spec
-    with pytest.raises(OptionError, match="detectors.calibration.psm.orientation"):
+    with pytest.raises(OptionError, match=r"detectors\.calibration\.psm\.orientation"):
         benchmark_spec("bno055", {"detectors": {"psm": {"orientation": {"medium": 1.0}}}})
