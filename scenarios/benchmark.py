@@ -80,7 +80,15 @@ from scenarios.evaluation import (
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.metric_figures import curve_figures
 from scenarios.seeds import EVALUATION_SEED, check_seed
-from scenarios.spec import PSM_DETECTOR, DetectorSpec, SensorSpec, TrialSpec, judge, run_trial
+from scenarios.spec import (
+    PSM_DETECTOR,
+    DetectorSpec,
+    SensorSpec,
+    TrialSpec,
+    calibration_thresholds,
+    judge,
+    run_trial,
+)
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
@@ -212,10 +220,7 @@ def benchmark_spec(sensor: str = "bno055", calibration: dict | None = None) -> T
     link rate, the PSM at Table I with the participant's body and the packaged map, every
     scored baseline, and the calibrated thresholds of ``calibration`` (``calibration.json``)
     if given."""
-    entries = None if calibration is None else {
-        name: {q: {k: (entry.get(q) or {}).get(k) for k in ("medium", "low")}
-               for q in CONSTRAINTS}
-        for name, entry in calibration["detectors"].items()}
+    entries = calibration_thresholds(None if calibration is None else calibration["detectors"])
     return TrialSpec(sensor=SensorSpec(preset=sensor),
                      detectors=DetectorSpec(calibration=entries)).resolve()
 

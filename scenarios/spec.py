@@ -294,6 +294,16 @@ class TrialSpec:
         """SHA-256 of :meth:`to_json` (the identity of the experiment)."""
         return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
 
+    def recording_json(self) -> str:
+        """Canonical JSON of what makes the recording (key, simulation, site, preset name and
+        resolved sensor configuration): two specs that differ only in how the PSM or the
+        detectors judge share it (the sweep's recording cache key)."""
+        spec = self.resolve()
+        part = {"key": _plain(spec.key), "simulation": _plain(spec.simulation),
+                "site": spec.sensor.site, "preset": spec.sensor.preset,
+                "sensor": _plain(spec.resolved.sensor)}
+        return json.dumps(part, sort_keys=True, allow_nan=False)
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrialSpec:
         if not isinstance(data, Mapping):
@@ -321,6 +331,16 @@ class TrialSpec:
         except OSError as exc:
             raise OptionError(f"spec: {str(path)!r} cannot be read ({exc.strerror})") from None
         return cls.from_json(text)
+
+
+def calibration_thresholds(entries: Mapping[str, Any] | None) -> dict | None:
+    """The ``medium`` and ``low`` thresholds per detector and constraint of
+    ``calibration.json``'s ``detectors`` (its other keys, the false-alarm rates reached, are
+    not part of a spec), or None."""
+    if entries is None:
+        return None
+    return {name: {q: {k: ((entry or {}).get(q) or {}).get(k) for k in ("medium", "low")}
+                   for q in CONSTRAINTS} for name, entry in entries.items()}
 
 
 # ----- the trial ---------------------------------------------------------------------------

@@ -7,25 +7,33 @@ Simulate once, judge many times:
 
 1. **Validate** every variant (``scenarios.variants``) and the trial selection, and make sure a
    probability map exists for every bin size, before anything is simulated.
-2. **Record**: each selected trial (``sim.trial.simulate_trial``) is simulated once and recorded
-   through every sensor variant the sweep needs (``sim.recording.record``), stored with
-   ``sim.recording.write_recording`` under ``CACHE/recordings``.
-3. **Judge**: each PSM variant runs over each stored recording (``psm.model.PSM.run``, the
-   participant's m_b and l_b, the rest from the variant) and is scored **only** by
-   ``scenarios.evaluation`` (``psm_flags``, ``score_trial``), so the Table I variant gives the
-   benchmark's numbers on the same trials. Every baseline of ``scenarios.baselines`` is scored
-   on every sensor variant beside them. With ``--calibration FILE`` (``scenarios.calibrate``)
-   the calibrated forms are scored too, as ``<name> (calibrated)``: each baseline on recordings
-   of the calibration's sensor preset, and the PSM for every variant whose E_θ, E_ω are the
-   calibrated ones (the calibration's sensor, any ε_e,m / ε_e,c, every other axis at Table I).
-   Each (variant, trial) result is cached under ``CACHE/results/<hash>.json``, with the
-   continuous-score evidence of the threshold-free metrics in ``<hash>.npz``; the hash covering
-   the PSM variant, the recording's identity, the map and a fingerprint of the judging code
+2. **Specs**: every result is one resolved ``scenarios.spec.TrialSpec`` (:func:`point_spec`):
+   the benchmark's spec (:func:`base_spec`) with the variant's axes applied as overrides
+   (``scenarios.variants.Variant.apply``, i.e. ``TrialSpec.with_overrides``), the trial key and
+   the map of its bin size. A variant is nothing but such an override.
+3. **Record**: each selected trial (``scenarios.spec.simulate_spec``) is simulated once and
+   recorded through every distinct sensor configuration the sweep needs
+   (``scenarios.spec.record_spec``), stored with ``sim.recording.write_recording`` under
+   ``CACHE/recordings``, keyed by ``TrialSpec.recording_json()`` (trial key, simulation, site,
+   resolved sensor) and a fingerprint of ``sim/`` and ``models/``.
+4. **Judge**: each result's PSM is ``scenarios.spec.build_spec_psm`` of its spec over the stored
+   recording (the participant's body, the variant's parameters, the recording's link rate) and
+   its detectors ``scenarios.spec.spec_detectors``, scored **only** by ``scenarios.evaluation``
+   (``score_trial``), so the Table I variant gives the benchmark's numbers on the same trials.
+   Every baseline of ``scenarios.baselines`` is scored on every sensor variant beside them (its
+   spec: the Table I PSM of that sensor, whose error window decides the scored frames, and that
+   one baseline). With ``--calibration FILE`` (``scenarios.calibrate``) the calibrated forms are
+   scored too, as ``<name> (calibrated)``: each baseline on recordings of the calibration's
+   sensor preset, and the PSM for every variant whose E_θ, E_ω are the calibrated ones (the
+   calibration's sensor, any ε_e,m / ε_e,c, every other axis at Table I); the calibrated
+   thresholds are part of the result's spec. Each result is cached under
+   ``CACHE/results/<hash>.json``, with the continuous-score evidence of the threshold-free
+   metrics in ``<hash>.npz``; the hash (:func:`result_hash`) is that of the resolved spec's
+   canonical JSON, the twin it is compared with and a fingerprint of the judging code
    (``psm/``, ``scenarios/``, the packaged map): re-running with one more variant computes only
-   that variant's rows. Recordings are cached the same way (trial key, resolved sensor
-   configuration, a fingerprint of ``sim/`` and ``models/``), so a code change recomputes what
-   it may have changed and nothing stale is ever reused.
-4. **Report** (``scenarios.sweep_report``): ``results.parquet`` and ``results.csv`` (one row per
+   that variant's rows, a code change recomputes what it may have changed, and nothing stale
+   is ever reused.
+5. **Report** (``scenarios.sweep_report``): ``results.parquet`` and ``results.csv`` (one row per
    variant x trial x constraint), ``metrics.json`` (threshold-free metrics per variant and
    constraint, as the benchmark's), ``summary.md`` (variants ranked by stumbles detected within
    the false-alarm budget) and the figures ``tradeoff.png``, ``success_vs_horizon.png``,
@@ -63,7 +71,7 @@ import pandas as pd
 from psm.config import PSMParams
 from psm.contract import read_recording_metadata
 from scenarios.baselines import SCORED_BASELINES
-from scenarios.benchmark import DEFAULT_TRIALS, QUICK_TRIALS, BenchmarkConfig
+from scenarios.benchmark import DEFAULT_TRIALS, QUICK_TRIALS, BenchmarkConfig, benchmark_spec
 from scenarios.cli import (
     add_common_options,
     add_deprecated_alias,
@@ -78,16 +86,23 @@ from scenarios.evaluation import (
     EVENT_GRACE_S,
     Evidence,
     FalseAlarmBudget,
-    baseline_detectors,
     collect_evidence,
-    psm_detector,
     save_evidence,
     score_trial,
     stumble_windows,
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
-from scenarios.pipeline import PSM_DETECTOR, psm_for_recording
 from scenarios.seeds import EVALUATION_SEED
+from scenarios.spec import (
+    PSM_DETECTOR,
+    MapRef,
+    TrialSpec,
+    build_spec_psm,
+    calibration_thresholds,
+    record_spec,
+    simulate_spec,
+    spec_detectors,
+)
 from scenarios.variants import (
     AXES,
     PSMVariant,
@@ -103,8 +118,8 @@ from scenarios.variants import (
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.recording import Recording, read_recording, record, write_recording
-from sim.trial import TrialKey, simulate_trial
+from sim.recording import read_recording, write_recording
+from sim.trial import TrialKey
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -112,7 +127,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 SWEEP_BASELINES: tuple[str, ...] = tuple(SCORED_BASELINES)
-RESULT_VERSION = 3
+RESULT_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -194,49 +209,74 @@ def map_path(bins: float, cache: Path, executor: ExecutorConfig | None = None,
     return path
 
 
-# -- tasks -----------------------------------------------------------------------------------
+# -- specs and tasks --------------------------------------------------------------------------
 
 
-def recording_id(key: TrialKey, variant: Variant) -> str:
-    """Hash of what a recording is made of: the trial key, the sensor, the simulator's code."""
-    return stable_hash({"key": key.to_dict(), "sensor": variant.sensor.config_hash(),
+@functools.cache
+def base_spec() -> TrialSpec:
+    """The resolved spec every sweep result overrides: the benchmark's
+    (``scenarios.benchmark.benchmark_spec``: Table I, the participant's body, the packaged map,
+    the recording's link rate), without baselines (each baseline result is its own spec)."""
+    return benchmark_spec().with_overrides({"detectors.baselines": ()})
+
+
+def point_spec(key: TrialKey, variant: Variant, map_file: str | None = None,
+               baseline: str | None = None, calibrated: dict | None = None) -> TrialSpec:
+    """The resolved spec of one sweep result: :func:`base_spec` with ``variant``'s overrides
+    (``Variant.apply``), the trial ``key`` and the map file for its bin size (None: the
+    packaged map). A baseline result (``baseline`` set) is judged beside the Table I PSM of the
+    variant's sensor, whose error window decides the scored frames; ``calibrated``: the
+    calibration entry (``calibration.json``'s ``detectors[name]``) it is scored at."""
+    judged_by = variant if baseline is None else Variant(sensor=variant.sensor)
+    overrides: dict = {"key": key, "psm.map": MapRef(map_file if baseline is None else None)}
+    if baseline is not None:
+        overrides["detectors.baselines"] = (baseline,)
+    if calibrated is not None:
+        overrides["detectors.calibration"] = calibration_thresholds(
+            {baseline or PSM_DETECTOR: calibrated})
+    return judged_by.apply(base_spec()).with_overrides(overrides)
+
+
+def recording_id(spec: TrialSpec) -> str:
+    """Hash of what a recording is made of: ``spec.recording_json()`` (key, simulation, site,
+    sensor) and the simulator's code."""
+    return stable_hash({"recording": spec.recording_json(),
                         "code": code_fingerprint(*SIMULATION_CODE)})
 
 
-def recording_path(key: TrialKey, variant: Variant, cache: Path) -> Path:
-    return cache / "recordings" / f"{key.name()}-{recording_id(key, variant)[:16]}.parquet"
+def recording_path(spec: TrialSpec, cache: Path) -> Path:
+    return cache / "recordings" / f"{spec.key.name()}-{recording_id(spec)[:16]}.parquet"
 
 
 @dataclass(frozen=True)
 class RecordTask:
-    """Simulate ``key`` once and record it through each (path, variant) sensor."""
+    """Simulate one trial once and record it as each (path, spec JSON) says (the specs differ
+    only in their sensor)."""
 
     key: TrialKey
-    outputs: tuple[tuple[str, Variant], ...]
+    outputs: tuple[tuple[str, str], ...]
 
 
 def record_task(task: RecordTask) -> int:
     """Run a :class:`RecordTask` (module level: picklable); returns recordings written."""
-    trial = simulate_trial(task.key)
-    for path, variant in task.outputs:
-        write_recording(path, record(trial, variant.sensor.config()))
-    return len(task.outputs)
+    specs = [(path, TrialSpec.from_json(text)) for path, text in task.outputs]
+    trial = simulate_spec(specs[0][1])
+    for path, spec in specs:
+        write_recording(path, record_spec(spec, trial))
+    return len(specs)
 
 
 @dataclass(frozen=True)
 class Job:
-    """One result to compute on a recording: a PSM variant, or a baseline (``baseline`` set).
-
-    ``calibrated``: the JSON of the calibration entry (``calibration.json``'s
-    ``detectors[name]``) at whose thresholds this detector is scored, or None (Table I /
-    published thresholds).
-    """
+    """One result to compute on a recording: the resolved spec (JSON) that determines it, and
+    the variant (or baseline, ``baseline`` set) it is reported as; ``calibrated``: whether the
+    spec's calibrated thresholds are the ones scored."""
 
     result_hash: str
     variant: Variant
+    spec: str
     baseline: str | None = None
-    map_path: str | None = None
-    calibrated: str | None = None
+    calibrated: bool = False
 
 
 @dataclass(frozen=True)
@@ -249,16 +289,6 @@ class ScoreTask:
     twin_of: str | None = None
 
 
-def run_psm(frame: pd.DataFrame, metadata: dict, variant: Variant, pmap=None) -> pd.DataFrame:
-    """The PSM of ``variant`` on one recording, set up as the benchmark's
-    (``scenarios.pipeline.psm_for_recording``): the participant's own m_b, l_b, r_b, the
-    variant's other parameters, at the recording's own link rate (the sensor variant's nominal
-    rate, 100 Hz for the default sensor), the packaged map unless ``pmap`` is given."""
-    psm = psm_for_recording(Recording(frame=frame, metadata=metadata), variant.psm.params(),
-                            pmap, variant.psm.orientation_config())
-    return psm.run(frame)
-
-
 def _threshold_columns(detector) -> dict:
     """The thresholds a result was flagged at (the pooled metrics re-use them)."""
     low = detector.low_thresholds or {}
@@ -269,12 +299,11 @@ def _threshold_columns(detector) -> dict:
 
 def score_task(task: ScoreTask) -> list[tuple[str, list[dict], Evidence]]:
     """Run a :class:`ScoreTask`; returns (result hash, tidy rows, continuous-score evidence)
-    per job.
+    per job. Each job's PSM is ``scenarios.spec.build_spec_psm`` of its spec (one run per
+    distinct PSM set-up on the recording) and its detectors ``scenarios.spec.spec_detectors``.
 
     Baselines are scored on the frames the Table I PSM scores on the same recording (as in the
     benchmark): those after its error window has filled."""
-    from psm.probability_map import load_map
-
     rec = read_recording(task.recording)
     frame, meta = rec.frame, rec.metadata
     at_stumbles, windows = None, None
@@ -283,27 +312,25 @@ def score_task(task: ScoreTask) -> list[tuple[str, list[dict], Evidence]]:
         at_stumbles = {**meta, "perturbations": stumbles}
         windows = stumble_windows(at_stumbles)
     out = []
-    table_i_scored = None
+    psm_runs: dict = {}
     for job in task.jobs:
+        spec = TrialSpec.from_json(job.spec)
+        setup = (spec.psm, spec.resolved.params, spec.resolved.rate_hz)
+        if setup not in psm_runs:
+            psm_runs[setup] = build_spec_psm(spec).run(frame)
+        psm_frame = psm_runs[setup]
+        scored = ~psm_frame["warmup"].to_numpy(dtype=bool)
+        detectors = spec_detectors(spec, rec, psm_frame)
+        detector = detectors[0] if job.baseline is None else detectors[1]
         if job.baseline is None:
-            pmap = load_map(job.map_path) if job.map_path else None
-            psm_frame = run_psm(frame, meta, job.variant, pmap)
-            scored = ~psm_frame["warmup"].to_numpy(dtype=bool)
-            detector = psm_detector(psm_frame, job.variant.psm.eps_em, job.variant.psm.eps_ec,
-                                    PSM_DETECTOR, job.variant.psm.score)
             columns = job.variant.columns()
         else:
-            if table_i_scored is None:
-                table_i = Variant(sensor=job.variant.sensor)
-                table_i_scored = ~run_psm(frame, meta, table_i)["warmup"].to_numpy(dtype=bool)
-            detector = baseline_detectors(frame, (job.baseline,))[0]
-            scored = table_i_scored
             columns = {**{k: None for k in job.variant.columns()},
                        "variant": f"{job.baseline} @ {job.variant.sensor.label()}",
                        "sensor": job.variant.sensor.sensor, "rate_hz": job.variant.sensor.rate_hz}
         evidence = collect_evidence(frame, meta, detector, scored, windows)
-        if job.calibrated is not None:
-            detector = detector.recalibrated(json.loads(job.calibrated))
+        if job.calibrated:
+            detector = detectors[-1]
             columns = {**columns, "eps_em": None, "eps_ec": None,
                        "variant": calibrated_name(job.baseline or PSM_DETECTOR,
                                                   job.variant.sensor)}
@@ -341,19 +368,13 @@ def calibrated_psm_variant(variants: Sequence[Variant], calibration: dict | None
     return None
 
 
-def result_hash(recording: str, variant: Variant, baseline: str | None, map_id: str | None,
-                twin_of: str | None = None, calibrated: str | None = None) -> str:
-    """Hash of one result: the recording, the variant (or baseline), the map, the recording whose
-    stumble windows give the chance level (``twin_of``), the calibrated thresholds if any, the
-    judging code."""
-    what = {"recording": recording, "code": code_fingerprint(*JUDGING_CODE),
-            "format": RESULT_VERSION, "grace_s": EVENT_GRACE_S, "twin_of": twin_of,
-            "calibrated": calibrated}
-    if baseline is None:
-        what.update(psm=variant.psm.to_dict(), map=map_id)
-    else:
-        what.update(baseline=baseline)
-    return stable_hash(what)
+def result_hash(spec: TrialSpec, twin_of: str | None = None) -> str:
+    """Hash of one result: its resolved spec's canonical JSON (``TrialSpec.to_json``: trial,
+    sensor, PSM set-up and map, detectors and thresholds), the recording whose stumble windows
+    give the chance level (``twin_of``, a :func:`recording_id`), the judging code and the
+    result format. It changes if and only if one of them does."""
+    return stable_hash({"spec": spec.to_json(), "code": code_fingerprint(*JUDGING_CODE),
+                        "format": RESULT_VERSION, "grace_s": EVENT_GRACE_S, "twin_of": twin_of})
 
 
 FRONT_COLUMNS: tuple[str, ...] = (
@@ -392,13 +413,14 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     maps = {b: map_path(b, cache, config.executor, config.progress)
             for b in sorted({v.psm.bins for v in variants})}
 
-    # 2. recordings
-    outputs: dict[TrialKey, dict[str, Variant]] = {}
+    # 2. recordings (one per trial and distinct sensor configuration)
+    outputs: dict[TrialKey, dict[str, str]] = {}
     for key in keys:
         for v in _baseline_variants(variants):
-            path = recording_path(key, v, cache)
+            spec = point_spec(key, v)
+            path = recording_path(spec, cache)
             if not path.is_file():
-                outputs.setdefault(key, {})[str(path)] = v
+                outputs.setdefault(key, {})[str(path)] = spec.to_json()
     (cache / "recordings").mkdir(parents=True, exist_ok=True)
     record_tasks = [RecordTask(k, tuple(o.items())) for k, o in outputs.items()]
     made = run_tasks(record_task, record_tasks, executor=config.executor,
@@ -417,39 +439,36 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     cal_sensor = (SensorVariant(sensor=calibration["sensor"]).config_hash()
                   if calibration is not None else None)
 
-    def add(rec: str, h: str, job: Job) -> None:
-        order.append(h)
-        if not ((results_dir / f"{h}.json").is_file() and (results_dir / f"{h}.npz").is_file()):
-            todo.setdefault(rec, []).append(job)
-
-    for key in keys:
+    def add(key: TrialKey, v: Variant, baseline: str | None = None,
+            calibrated: dict | None = None) -> None:
         partner = dataclasses.replace(key, perturb=True)
         has_partner = not key.perturb and partner in selected
+        mp = maps[v.psm.bins]
+        spec = point_spec(key, v, None if mp is None or baseline is not None else str(mp),
+                          baseline, calibrated)
+        # the recording is the sensor representative's (two names of one configuration share it)
+        rec_spec = point_spec(key, representative[v.sensor.config_hash()])
+        rec = str(recording_path(rec_spec, cache))
+        twin_rid = recording_id(rec_spec.with_overrides(key=partner)) if has_partner else None
+        twins[rec] = (str(recording_path(rec_spec.with_overrides(key=partner), cache))
+                      if has_partner else None)
+        h = result_hash(spec, twin_rid)
+        order.append(h)
+        if not ((results_dir / f"{h}.json").is_file() and (results_dir / f"{h}.npz").is_file()):
+            todo.setdefault(rec, []).append(Job(h, v, spec.to_json(), baseline,
+                                                calibrated is not None))
+
+    representative = {v.sensor.config_hash(): v for v in _baseline_variants(variants)}
+    for key in keys:
         for v in variants:
-            rec = str(recording_path(key, v, cache))
-            rid = recording_id(key, v)
-            twin_rid = recording_id(partner, v) if has_partner else None
-            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
-            mp = maps[v.psm.bins]
-            map_id = None if mp is None else mp.name
-            map_file = None if mp is None else str(mp)
-            add(rec, result_hash(rid, v, None, map_id, twin_rid), Job(
-                result_hash(rid, v, None, map_id, twin_rid), v, None, map_file))
+            add(key, v)
             if v == cal_psm and PSM_DETECTOR in entries:
-                entry = json.dumps(entries[PSM_DETECTOR], sort_keys=True)
-                h = result_hash(rid, v, None, map_id, twin_rid, entry)
-                add(rec, h, Job(h, v, None, map_file, entry))
+                add(key, v, None, entries[PSM_DETECTOR])
         for v in _baseline_variants(variants):
-            rec, rid = str(recording_path(key, v, cache)), recording_id(key, v)
-            twin_rid = recording_id(partner, v) if has_partner else None
-            twins[rec] = str(recording_path(partner, v, cache)) if has_partner else None
             for name in SWEEP_BASELINES:
-                h = result_hash(rid, v, name, None, twin_rid)
-                add(rec, h, Job(h, v, name))
+                add(key, v, name)
                 if name in entries and v.sensor.config_hash() == cal_sensor:
-                    entry = json.dumps(entries[name], sort_keys=True)
-                    h = result_hash(rid, v, name, None, twin_rid, entry)
-                    add(rec, h, Job(h, v, name, None, entry))
+                    add(key, v, name, entries[name])
     # a hash listed twice (e.g. two names of one sensor configuration) is computed once
     for rec, jobs in todo.items():
         todo[rec] = list({j.result_hash: j for j in jobs}.values())

@@ -38,11 +38,15 @@ import json
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from psm.config import PSMParams
 from psm.orientation import FILTERS, OrientationConfig
 from sim.bno055 import PRESET_NAMES, SensorConfig, config_to_dict, preset
 from sim.sensor_stream import link_rate_hz
+
+if TYPE_CHECKING:
+    from scenarios.spec import TrialSpec
 
 _TABLE_I = PSMParams()
 FILTER_NAMES: dict[str, str] = {"causal": "causal", "zerophase": "zero_phase"}
@@ -90,15 +94,17 @@ class SensorVariant:
                                    f"rate), got {self.rate_hz!r}")
 
     def config(self) -> SensorConfig:
-        cfg = preset(self.sensor)
-        if self.rate_hz is None:
-            return cfg
-        if self.rate_hz == cfg.clock.imu_rate_hz:
-            link = dataclasses.replace(cfg.link, mode="stream")
-        else:
-            link = dataclasses.replace(cfg.link, mode="poll", poll_rate_min_hz=self.rate_hz,
-                                       poll_rate_max_hz=self.rate_hz)
-        return dataclasses.replace(cfg, link=link)
+        """The resolved configuration (``scenarios.spec.sensor_config``)."""
+        from scenarios.spec import sensor_config
+
+        return sensor_config(self.sensor, self.rate_hz)
+
+    def apply(self, spec: TrialSpec) -> TrialSpec:
+        """``spec`` recorded through this sensor (its site kept)."""
+        from scenarios.spec import SensorSpec
+
+        return spec.with_overrides(sensor=SensorSpec(preset=self.sensor, rate_hz=self.rate_hz,
+                                                     site=spec.sensor.site))
 
     def nominal_rate_hz(self) -> float:
         """Hz, the rate the PSM is told: the device rate for a streaming link, the polling
@@ -164,17 +170,29 @@ class PSMVariant:
         except ValueError as exc:
             raise VariantError(f"variant {self.label()}: {exc}") from exc
 
+    def param_overrides(self) -> dict:
+        """The ``PSMParams`` fields this variant sets."""
+        return {"horizon": self.horizon, "eps_em": self.eps_em, "eps_ec": self.eps_ec,
+                "eps_theta": self.bins, "eps_omega": self.bins,
+                "filter_mode": FILTER_NAMES[self.filter], "euler_sequence": self.sequence,
+                "pendulum_variant": self.pendulum}
+
     def params(self, *, m_b: float | None = None, l_b: float | None = None) -> PSMParams:
         """The PSM's parameters (the participant's m_b and l_b when given, as in the paper)."""
         body = {k: v for k, v in (("m_b", m_b), ("l_b", l_b)) if v is not None}
-        return dataclasses.replace(_TABLE_I, horizon=self.horizon, eps_em=self.eps_em,
-                                   eps_ec=self.eps_ec, eps_theta=self.bins, eps_omega=self.bins,
-                                   filter_mode=FILTER_NAMES[self.filter],
-                                   euler_sequence=self.sequence, pendulum_variant=self.pendulum,
-                                   **body)
+        return dataclasses.replace(_TABLE_I, **self.param_overrides(), **body)
 
     def orientation_config(self) -> OrientationConfig:
         return OrientationConfig(filter=self.orientation)
+
+    def apply(self, spec: TrialSpec) -> TrialSpec:
+        """``spec`` judged by this PSM variant: its parameter axes over ``spec``'s parameters,
+        its orientation filter and scored output (``TrialSpec.with_overrides``)."""
+        return spec.with_overrides({
+            "psm.params": dataclasses.replace(spec.psm.params, **self.param_overrides()),
+            "psm.orientation": dataclasses.replace(spec.psm.orientation,
+                                                   filter=self.orientation),
+            "psm.score": self.score})
 
     def label(self) -> str:
         research = "" if self.score == "E" else f" [research score: {self.score}]"
@@ -208,6 +226,11 @@ class Variant:
 
     def psm_hash(self) -> str:
         return stable_hash(self.psm.to_dict())
+
+    def apply(self, spec: TrialSpec) -> TrialSpec:
+        """``spec`` with this variant's sensor and PSM axes: a sweep point is an override of
+        the base spec (``scenarios.spec.TrialSpec.with_overrides``), not a parallel setup."""
+        return self.psm.apply(self.sensor.apply(spec))
 
 
 def stable_hash(obj: object) -> str:

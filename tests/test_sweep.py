@@ -299,3 +299,35 @@ def test_research_scores_are_labelled_and_measured_the_same_way(first, tmp_path)
         labels.append(rec.frame["unsafe_velocity"].to_numpy(bool)[s])
     expected = roc_auc_score(np.concatenate(labels), np.concatenate(scores))
     assert metrics[name]["velocity"]["auc"] == pytest.approx(expected, abs=1e-12)
+
+
+def test_result_cache_key_changes_iff_the_spec_changes():
+    """The sweep's result key is a hash of the result's resolved spec (and the twin it is
+    compared with): equal specs however they were built share it, any change of the spec
+    changes it."""
+    from scenarios.spec import TrialSpec
+    from scenarios.sweep import point_spec, result_hash
+    from scenarios.variants import Variant, make_variant
+    from sim.trial import TrialKey
+
+    key = TrialKey("p1", "fast", 0, 0, False)
+    specs = [point_spec(key, Variant()),
+             point_spec(key, make_variant({})),                       # the same spec
+             TrialSpec.from_json(point_spec(key, Variant()).to_json()),  # the same, read back
+             point_spec(key, make_variant({"horizon": 3})),
+             point_spec(key, make_variant({"eps_em": 0.02})),
+             point_spec(key, make_variant({"rate": 12.0})),
+             point_spec(key, make_variant({"score": "e"})),
+             point_spec(key, Variant(), baseline="angular_speed"),
+             point_spec(TrialKey("p1", "fast", 0, 1, False), Variant()),
+             point_spec(key, Variant(), calibrated={q: {"medium": 0.1, "low": 0.2}
+                                                    for q in CONSTRAINTS})]
+    jsons = [s.to_json() for s in specs]
+    hashes = [result_hash(s) for s in specs]
+    for i in range(len(specs)):
+        for j in range(len(specs)):
+            assert (hashes[i] == hashes[j]) == (jsons[i] == jsons[j]), (i, j)
+    assert len(set(hashes)) == len(specs) - 2
+    assert result_hash(specs[0], "twin") != hashes[0]
+    # the variant is an override of the base spec, nothing else
+    assert specs[3].resolved.params.horizon == 3 and specs[5].resolved.rate_hz == 12.0
