@@ -6,7 +6,8 @@
 
 writes the docs/datasets.md dataset: ``DIR/trials/<participant>-<speed>-s<seed>-t<trial>-
 <clean|perturbed>.parquet`` (one ``sim.recording`` file per trial, metadata inside), then
-``DIR/manifest.json`` (request, seeds, and every file's row count and SHA-256), last.
+``DIR/manifest.json`` (request, seeds, the dataset's trial spec, ``scenarios.spec``, and every
+file's row count, SHA-256 and the SHA-256 of its resolved spec), last.
 
 Deterministic: trial ``i`` of (participant, speed) is ``TrialKey(participant, speed, seed, i,
 perturb)``. Exactly ``round(share x trials)`` trials of each (participant, speed) are perturbed:
@@ -50,12 +51,13 @@ from scenarios.dataset import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.seeds import EVALUATION_SEED, NAMESPACES, check_seed, namespace_of
-from sim.bno055 import PRESET_NAMES, config_to_dict, preset
+from scenarios.spec import SensorSpec, TrialSpec, record_spec
+from sim.bno055 import PRESET_NAMES, config_to_dict
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.recording import RECORDING_SITES, record, simulation_sites
+from sim.recording import RECORDING_SITES
 from sim.seeding import stream
-from sim.trial import SimulationConfig, TrialKey, simulate_trial
+from sim.trial import TrialKey
 
 BATCH_TASKS = 64
 """Trials handed to the executor at a time (each result is a trial file's bytes, ~0.5-1 MB)."""
@@ -178,10 +180,23 @@ def parquet_bytes(table: pa.Table) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
+def dataset_spec(sensor: str = "bno055", sensor_site: str = "chest") -> TrialSpec:
+    """The (unresolved) ``scenarios.spec.TrialSpec`` of every trial of a dataset, its key aside:
+    the default simulation, the ``sensor`` preset at ``sensor_site``, and the PSM set-up and
+    detectors a consumer of the dataset judges it with by default."""
+    return TrialSpec(sensor=SensorSpec(preset=sensor, site=sensor_site))
+
+
+def trial_spec(request: GenerateRequest, key: TrialKey) -> TrialSpec:
+    """The resolved spec of the dataset trial ``key``."""
+    return dataset_spec(request.sensor, request.sensor_site).with_overrides(key=key).resolve()
+
+
 def compute_trial(task: TrialTask) -> bytes:
-    """Simulate and record one trial; the Parquet bytes of its file."""
-    trial = simulate_trial(task.key, sites=simulation_sites(task.sensor_site))
-    return parquet_bytes(trial_table(record(trial, task.sensor, site=task.sensor_site)))
+    """Simulate and record one trial (``scenarios.spec.record_spec``); the Parquet bytes of its
+    file."""
+    spec = dataset_spec(task.sensor, task.sensor_site).with_overrides(key=task.key)
+    return parquet_bytes(trial_table(record_spec(spec)))
 
 
 def manifest_entry(path: Path) -> dict:
@@ -260,9 +275,14 @@ def generate(out: Path, request: GenerateRequest, executor: ExecutorConfig,
         raise
     finally:
         bar.close()
-    entries = [manifest_entry(trial_path(out, file_name(k))) for k in keys]
-    resolved = {"simulation": asdict(SimulationConfig()),  # what compute_trial simulates with
-                "sensor": config_to_dict(preset(request.sensor))}
+    entries = [{**manifest_entry(trial_path(out, file_name(k))),
+                "spec_sha256": trial_spec(request, k).sha256()} for k in keys]
+    spec = dataset_spec(request.sensor, request.sensor_site)
+    resolved = {"simulation": asdict(spec.simulation),  # what compute_trial simulates with
+                "sensor": config_to_dict(spec.sensor.config()),
+                # each trial's spec: {**spec, "key": the entry's key}, resolved; its SHA-256
+                # is the entry's spec_sha256 (docs/spec.md)
+                "spec": {k: v for k, v in spec.to_dict().items() if k != "key"}}
     return write_manifest(out, req, entries, resolved)
 
 

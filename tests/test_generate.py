@@ -206,3 +206,21 @@ def test_request_file_records_the_arguments(serial):
     req = json.loads((out / REQUEST_FILE).read_text())
     assert req["participants"] == ["p1"] and req["perturb_share"] == 0.5
     assert req["seed_namespace"] == "evaluation"
+
+
+def test_manifest_spec_reproduces_each_trial_file(serial):
+    """The manifest's dataset spec plus an entry's key is that trial's spec: its SHA-256 is the
+    entry's, and recording it again gives the file's bytes."""
+    from scenarios.dataset import trial_table
+    from scenarios.generate import parquet_bytes
+    from scenarios.spec import TrialSpec, record_spec
+    from sim.trial import TrialKey
+
+    out, manifest = serial
+    entry = manifest["files"][0]
+    key = TrialKey(**{k: entry[k] for k in ("participant", "speed", "seed", "trial", "perturb")})
+    spec = TrialSpec.from_dict({**manifest["resolved"]["spec"], "key": key.to_dict()}).resolve()
+    assert spec.sha256() == entry["spec_sha256"]
+    assert spec.sensor.preset == manifest["request"]["sensor"]
+    assert parquet_bytes(trial_table(record_spec(spec))) == \
+        (out / TRIALS_DIR / entry["file"]).read_bytes()
