@@ -49,7 +49,8 @@ from psm.model import PSM, Sample
 from scenarios.benchmark import BenchmarkConfig, run_benchmark
 from scenarios.cli import add_common_options, stage_progress
 from scenarios.executors import ExecutorConfig
-from scenarios.pipeline import evaluate_recording, psm_for_recording
+from scenarios.pipeline import psm_for_recording
+from scenarios.spec import TrialSpec, run_trial
 from sim import names as N
 from sim.bno055 import preset, simulate
 from sim.motions import SPEEDS, plan_motion
@@ -271,8 +272,7 @@ def _main(argv: list[str] | None = None) -> int:
                         desc="bench") as stage:
         stage("warm-up")
         # warm up compiled code (numba caches, model building) outside the timings
-        warm = simulate_trial(TrialKey(participant=args.participant, speed="fast"))
-        evaluate_recording(record(warm, "bno055"))
+        run_trial(TrialSpec(key=TrialKey(participant=args.participant, speed="fast")))
 
         stage("raw mj_step")
         c_loop, replay = raw_step_rates(key, args.repeats)
@@ -301,7 +301,7 @@ def _main(argv: list[str] | None = None) -> int:
 
         stage("end to end")
         def end_to_end(k: TrialKey) -> None:
-            evaluate_recording(record(simulate_trial(k), "bno055"))
+            run_trial(TrialSpec(key=k))
 
         t_e2e = _best_of(args.repeats, lambda: end_to_end(key))
         t_pe2e = _best_of(args.repeats, lambda: end_to_end(pkey))
