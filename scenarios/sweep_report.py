@@ -3,6 +3,9 @@
 Aggregation over a variant's trials (the same for every variant and baseline):
 
 * **success %**: mean over trials of each trial's success % (the paper's Table II number);
+Pooling is ``scenarios.pooling`` (the benchmark's too); the Markdown cells and figure bytes come
+from the neutral ``scenarios.report_tables``.
+
 * **sensitivity, specificity, balanced accuracy**: from the confusion counts pooled over trials
   (frames of all trials together), per constraint; missing ("n/a") when no scored frame is unsafe
   (or none safe), never 0 or 100;
@@ -36,9 +39,10 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from psm.metrics import pooled_rate_per_hour, pooled_rates
 from scenarios.dataset import atomic_write_bytes
 from scenarios.evaluation import CONSTRAINTS, PooledScore, load_evidence, pool_evidence
+from scenarios.pooling import false_alarms_per_clean_hour, pooled_frame_rates
+from scenarios.report_tables import figure_png, number, table_head
 from scenarios.schema import sweep_metadata, typed_sweep_results
 
 CONSTRAINT_NAMES = tuple(CONSTRAINTS)
@@ -89,8 +93,7 @@ def summarise(results: pd.DataFrame, pooled: dict[str, dict[str, PooledScore]] |
         bas, specs = [], []
         for q in CONSTRAINT_NAMES:
             g = grp[grp["constraint"] == q]
-            sens, spec, ba = pooled_rates(g["true_positive"].sum(), g["true_negative"].sum(),
-                                          g["false_positive"].sum(), g["false_negative"].sum())
+            sens, spec, ba = pooled_frame_rates(g)
             row[f"success_{q}"] = float(g["success_percent"].mean())
             row[f"sensitivity_{q}"] = sens
             row[f"specificity_{q}"] = spec
@@ -115,8 +118,7 @@ def summarise(results: pd.DataFrame, pooled: dict[str, dict[str, PooledScore]] |
         lat = _latencies(one["latency_s"])
         row["latency_s"] = float(np.median(lat)) if lat else None
         clean = one[one["false_alarms_per_hour"].notna()]
-        row["false_alarms_per_hour"] = pooled_rate_per_hour(clean["false_alarms_per_hour"],
-                                                            clean["duration_s"])
+        row["false_alarms_per_hour"] = false_alarms_per_clean_hour(clean)
         row["_spec"] = float(np.mean([s for s in specs if s is not None])) if any(
             s is not None for s in specs) else -1.0
         areas = [row[f"area_{q}"] for q in CONSTRAINT_NAMES]
@@ -138,18 +140,16 @@ def summarise(results: pd.DataFrame, pooled: dict[str, dict[str, PooledScore]] |
 
 
 def _fmt(value, digits: int = 3, scale: float = 1.0) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
-    return f"{value * scale:.{digits}f}"
+    return number(None if value is None else value * scale, f"{{:.{digits}f}}", missing="n/a")
 
 
 def summary_table(summary: pd.DataFrame, budget: float | None = None) -> str:
     """The ranking as a Markdown table."""
     b = "B" if budget is None else f"{budget:g}/h"
-    head = (f"| # | variant | AUC θ | AUC ω | events at {b} θ | events at {b} ω | chance θ | "
-            f"chance ω | area θ | area ω | BA θ | BA ω | success θ % | success ω % | sens θ | "
-            f"sens ω | spec θ | spec ω | events % | chance % | latency s | FA/h |")
-    lines = [head, "|" + "---|" * 22]
+    lines = table_head(["#", "variant", "AUC θ", "AUC ω", f"events at {b} θ", f"events at {b} ω",
+                        "chance θ", "chance ω", "area θ", "area ω", "BA θ", "BA ω",
+                        "success θ %", "success ω %", "sens θ", "sens ω", "spec θ", "spec ω",
+                        "events %", "chance %", "latency s", "FA/h"])
     for r in summary.itertuples(index=False):
         lines.append(
             f"| {r.rank} | {r.variant} | {_fmt(r.auc_orientation)} | {_fmt(r.auc_velocity)} | "
@@ -297,12 +297,7 @@ def plot_success_vs_horizon(summary: pd.DataFrame, path: Path) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, figure_png(fig))
 
 
 def write_outputs(results: pd.DataFrame, config) -> str:

@@ -6,14 +6,10 @@ import pandas as pd
 import pytest
 
 from scenarios.baselines import SCORED_BASELINES
-from scenarios.benchmark import (
-    PAPER_TABLE_II,
-    BenchmarkConfig,
-    main,
-    mean_se,
-    pooled_metrics,
-)
+from scenarios.benchmark import BenchmarkConfig, main
+from scenarios.benchmark_report import PAPER_TABLE_II
 from scenarios.evaluation import CONSTRAINTS
+from scenarios.pooling import mean_se, pooled_metrics
 
 
 @pytest.fixture(scope="module")

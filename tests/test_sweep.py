@@ -80,7 +80,8 @@ def _plain(frame: pd.DataFrame) -> pd.DataFrame:
 def test_table_i_variant_gives_the_benchmarks_numbers(first):
     """The sweep's horizon-2 Table I rows equal ``scenarios.benchmark``'s own rows on the same
     trials (it simulates them again), for the PSM and every baseline."""
-    from scenarios.benchmark import results_frame, run_benchmark
+    from scenarios.benchmark import run_benchmark
+    from scenarios.pooling import results_frame
 
     _, _, outcome = first
     df = outcome.results
