@@ -210,7 +210,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .factory import build_psm
     from .model import Sample
     from .orientation import OrientationConfig
-    from .synthetic import sway_recording
+    from .synthetic_recordings import sway_recording
 
     rec = sway_recording(seconds=args.seconds, rate_hz=args.rate_hz,
                          rng=np.random.default_rng(0))

@@ -41,7 +41,7 @@ from scipy.spatial.transform import Rotation
 
 from psm.contract import DEG, STANDARD_GRAVITY
 from sim.bno055 import SensorConfig, field_at, simulate, stages
-from sim.bno055.pipeline import STREAMS
+from sim.bno055.device import STREAMS
 from sim.bno055.timing import deliver, device_ticks
 from sim.bno055.units import register_lsb
 from sim.truth import ImuTruth
@@ -107,7 +107,7 @@ def link_rate_hz(config: SensorConfig) -> float:
 
 def _registers(value: np.ndarray, limits: np.ndarray, lsb: float, config: SensorConfig
                ) -> np.ndarray:
-    # The same register stage as sim.bno055.pipeline, on one (3,) sample.
+    # The same register stage as sim.bno055.device, on one (3,) sample.
     row = value[None, :]
     if config.output.saturate:
         row = stages.saturate(row, limits)

@@ -25,7 +25,7 @@ from psm.errors import PsmTestbedError, run_command
 from psm.output_folder import check_output_folder, output_folder
 from sim.bno055 import PRESET_NAMES, LinkConfig, SensorConfig, preset, register_lsb, simulate
 from sim.bno055.config import InertialErrors
-from sim.bno055.synthetic import static_truth
+from sim.bno055.synthetic_truth import static_truth
 from sim.seeding import stream, trial_seed_sequence
 from sim.sensor_figures import plot_allan_deviation
 from sim.truth import ImuTruth

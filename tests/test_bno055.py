@@ -22,7 +22,7 @@ from sim.bno055 import (
     simulate,
     to_device_units,
 )
-from sim.bno055.synthetic import GRAVITY, constant_rotation_truth, static_truth
+from sim.bno055.synthetic_truth import GRAVITY, constant_rotation_truth, static_truth
 from sim.bno055.timing import gilbert_losses
 from sim.truth import ImuTruth
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.bno055 import preset, simulate
-from sim.bno055.synthetic import constant_rotation_truth
+from sim.bno055.synthetic_truth import constant_rotation_truth
 from sim.sensor_figures import plot_measured_vs_true
 
 

@@ -17,7 +17,7 @@ from sim.bno055 import (
     simulate,
 )
 from sim.bno055.magnetic import dipole_moment, sphere_field
-from sim.bno055.synthetic import path_truth
+from sim.bno055.synthetic_truth import path_truth
 
 BED_EDGE = (0.0, -0.8, 1.2)
 DOOR = (1.7, -2.4, 1.2)

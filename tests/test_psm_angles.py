@@ -40,7 +40,7 @@ from psm.pendulum import (
     mass_matrix,
     potential_energy,
 )
-from psm.synthetic import tilt_recording
+from psm.synthetic_recordings import tilt_recording
 
 SEQUENCES = ("zyx", "zxy")
 SCIPY_ORDER = {"zyx": ("ZYX", [2, 1, 0]), "zxy": ("ZXY", [2, 0, 1])}  # intrinsic, (z, ., .)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from psm.__main__ import main
-from psm.synthetic import violent_swing_recording
+from psm.synthetic_recordings import violent_swing_recording
 
 
 def test_assess_prints_shares_and_writes_outputs(tmp_path, capsys):

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from psm.io import RecordingError, find_gaps, load_csv, load_sisfall, validate_recording
-from psm.synthetic import static_recording
+from psm.synthetic_recordings import static_recording
 from tests.shared_data import shared_dir
 
 

@@ -132,7 +132,7 @@ def test_map_from_recording_frames_pools_their_reduced_variables():
     build_probability_map on the pooled samples, ignores extra columns, and a PSM with custom
     body parameters accepts the map."""
     from psm import PSM, build_map_from_recordings, reduced_variables
-    from psm.synthetic import static_recording, sway_recording
+    from psm.synthetic_recordings import static_recording, sway_recording
 
     params = PSMParams(m_b=30.0, l_b=0.25)
     frames = [sway_recording(seconds=3.0, rate_hz=50.0, rng=np.random.default_rng(1)),

@@ -8,7 +8,7 @@ import pytest
 from psm.config import PSMParams
 from psm.model import COLUMNS, PSM, Sample, estimates_frame
 from psm.orientation import OrientationConfig
-from psm.synthetic import static_recording, sway_recording, violent_swing_recording
+from psm.synthetic_recordings import static_recording, sway_recording, violent_swing_recording
 
 RATE = 100.0
 

@@ -29,7 +29,7 @@ from psm.quality import (
     spread_over_window,
     unknown_mask,
 )
-from psm.synthetic import sway_recording, violent_swing_recording
+from psm.synthetic_recordings import sway_recording, violent_swing_recording
 
 OUTPUTS = {"psm_output.csv", "psm_output.parquet", "psm_assess.png", "summary.json",
            OUTPUT_MARKER}
@@ -457,7 +457,7 @@ def test_bad_body_options_are_one_line(tmp_path, capsys):
 
 def test_a_recording_that_is_frozen_throughout_gets_verdict_unknown_never_safe(tmp_path,
                                                                                capsys):
-    from psm.synthetic import static_recording
+    from psm.synthetic_recordings import static_recording
 
     path = _csv(tmp_path, static_recording(seconds=5.0, rate_hz=100.0))  # one value repeated
     code, out, _ = _assess(capsys, path, "--out", tmp_path / "o")

@@ -2,7 +2,7 @@
 
 Signals are (K, 3) arrays at the device's sample instants, in the unit of the sensor (m/s²,
 rad/s, µT). Each stage is the identity when its parameter is zero, so switching a stage off is
-setting its field to zero; ``sim.bno055.pipeline`` gives each stage its own random stream, so that
+setting its field to zero; ``sim.bno055.device`` gives each stage its own random stream, so that
 switching one off leaves the numbers of the others unchanged.
 """
 

@@ -54,7 +54,7 @@ class RegisterSamples:
 
 
 def to_device_units(samples, config: SensorConfig) -> RegisterSamples:
-    """Register counts of ``samples`` (a :class:`~sim.bno055.pipeline.SensorSamples`).
+    """Register counts of ``samples`` (a :class:`~sim.bno055.device.SensorSamples`).
 
     Raises ``ValueError`` naming the signal when a value does not fit the int16 register (only
     possible with ``output.saturate`` off).
