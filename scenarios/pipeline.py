@@ -1,6 +1,9 @@
-"""One trial through the whole chain: simulation -> BNO055 recording -> PSM and baselines -> scores.
+"""The PSM and the scores of an existing recording, set up from the recording itself.
 
-The pieces every batch command shares (``generate``, ``build_map``, ``benchmark``, ``bench``)::
+A whole trial (simulation -> recording -> PSM -> scores) is one ``scenarios.spec.TrialSpec`` run
+by ``scenarios.spec.run_trial`` (docs/spec.md); every command goes through it. This module is the
+recording-level face of the same pieces, for a recording whose spec is not at hand (a file, a
+real recording, a test)::
 
     rec = simulate_and_record(TrialKey("p1", "fast", 0, 0, True), sensor="bno055")
     psm = psm_for_recording(rec)          # the participant's m_b, l_b, r_b; the recording's rate
@@ -11,7 +14,9 @@ The PSM is set up by :func:`psm_for_recording`, the recording-level face of
 ``psm.factory.build_psm``: the participant's own Table I body parameters (``m_b`` kg, ``l_b`` m,
 ``r_b`` m from ``sim.participants``, stored in the recording's metadata), the rate at which the
 recording's samples arrive (:func:`recording_rate_hz`: 100 Hz for a streaming BNO055, 12 Hz for the
-paper's 10-15 Hz polled link), every other parameter at its default.
+paper's 10-15 Hz polled link; the same number as a spec's resolved ``link`` rate), every other
+parameter at its default. ``tests/test_spec.py`` checks that ``run_trial`` and this path give the
+same PSM output and scores bit for bit.
 """
 
 from __future__ import annotations
