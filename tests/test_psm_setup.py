@@ -102,10 +102,12 @@ def tilt_errors(runs):
 
 def test_scenarios_run_tells_the_psm_the_links_rate(runs, recordings):
     for name, folder in runs.items():
-        config = json.loads((folder / "config.json").read_text())
-        assert config["psm"]["rate_hz"] == pytest.approx(recording_rate_hz(recordings[name]))
-    assert json.loads((runs["paper-link"] / "config.json").read_text())["psm"]["rate_hz"] == \
-        pytest.approx(12.0)
+        config = json.loads((folder / "config.json").read_text())  # the resolved spec
+        assert config["psm"]["rate"] == "link"
+        assert config["resolved"]["rate_hz"] == pytest.approx(
+            recording_rate_hz(recordings[name]))
+    assert json.loads((runs["paper-link"] / "config.json").read_text())["resolved"]["rate_hz"] \
+        == pytest.approx(12.0)
 
 
 def test_scenarios_run_psm_output_is_the_one_set_up_psm(runs, recordings):

@@ -157,9 +157,9 @@ def test_run_command_takes_the_sensor_site(tmp_path):
 
     parser = build_parser()
     opts = resolve_options(parser, parser.parse_args(["--out", str(tmp_path / "r")]))
-    assert opts.sensor_site == "chest"
+    assert opts.spec.sensor.site == "chest"
     opts = resolve_options(parser, parser.parse_args(["--sensor-site", "both", "--out",
                                                       str(tmp_path / "r")]))
-    assert opts.sensor_site == "both"
+    assert opts.spec.sensor.site == "both"
     with pytest.raises(SystemExit):
         parser.parse_args(["--sensor-site", "ankle"])
