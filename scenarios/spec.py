@@ -268,11 +268,22 @@ class TrialSpec:
     def with_overrides(self, overrides: Mapping[str, Any] | None = None, /,
                        **fields: Any) -> TrialSpec:
         """A copy with dotted fields replaced, e.g. ``{"psm.params.horizon": 3,
-        "sensor.rate_hz": 12.0}`` or ``key=TrialKey(...)``; re-resolved if this spec was."""
-        changes = {**(overrides or {}), **fields}
-        spec = dataclasses.replace(self, resolved=None)
-        for dotted, value in changes.items():
-            spec = _replace_path(spec, dotted.split("."), value, dotted)
+        "sensor.rate_hz": 12.0}`` or ``key=TrialKey(...)``; re-resolved if this spec was.
+
+        Fields of one part are replaced together (``{"psm.params.eps_em": 0.04,
+        "psm.params.eps_ec": 0.05}`` is checked as one change), so the order does not matter."""
+        tree: dict = {}
+        for dotted, value in {**(overrides or {}), **fields}.items():
+            node = tree
+            *parents, last = dotted.split(".")
+            for name in parents:
+                node = node.setdefault(name, {})
+                if isinstance(node, _Leaf):
+                    raise OptionError(f"override {dotted!r}: {name!r} is also replaced whole")
+            if last in node:
+                raise OptionError(f"override {dotted!r}: given twice")
+            node[last] = _Leaf(value)
+        spec = _replace_tree(dataclasses.replace(self, resolved=None), tree, "")
         return spec.resolve() if self.resolved is not None else spec
 
     # -- serialisation --
@@ -580,17 +591,26 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
     return value
 
 
-def _replace_path(obj: Any, path: list[str], value: Any, dotted: str) -> Any:
-    head, rest = path[0], path[1:]
-    if not dataclasses.is_dataclass(obj) or head not in {f.name for f in dataclasses.fields(obj)}:
-        allowed = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) \
-            else []
-        raise OptionError(f"override {dotted!r}: no field {head!r} here; allowed: "
-                          f"{', '.join(allowed)}")
-    new = value if not rest else _replace_path(getattr(obj, head), rest, value, dotted)
+@dataclass(frozen=True)
+class _Leaf:
+    """A replacement value in :meth:`TrialSpec.with_overrides`'s tree of changes."""
+
+    value: Any
+
+
+def _replace_tree(obj: Any, tree: dict, prefix: str) -> Any:
+    """``obj`` (a dataclass) with the changes of ``tree`` (field -> :class:`_Leaf` or subtree),
+    one ``dataclasses.replace`` per object."""
+    names = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
+    changes = {}
+    for head, sub in tree.items():
+        where = f"{prefix}{head}"
+        if head not in names:
+            raise OptionError(f"override {where!r}: no field {head!r} here; allowed: "
+                              f"{', '.join(names)}")
+        changes[head] = (sub.value if isinstance(sub, _Leaf)
+                         else _replace_tree(getattr(obj, head), sub, where + "."))
     try:
-        return dataclasses.replace(obj, **{head: new})
-    except OptionError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise OptionError(f"override {dotted!r}: {exc}") from None
+        return dataclasses.replace(obj, **changes)
+    except (ValueError, TypeError) as exc:  # OptionError included
+        raise OptionError(f"override {prefix.rstrip('.') or 'spec'!r}: {exc}") from None

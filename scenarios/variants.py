@@ -24,7 +24,10 @@ axis            sets                                         allowed values
 ==============  ===========================================  ============================
 
 Every value is checked here, before anything is simulated, with a one-line error naming the axis
-(:class:`VariantError`). Axes not given keep the benchmark's defaults (Table I, ``bno055``), so
+(:class:`VariantError`). A variant is a set of overrides of a ``scenarios.spec.TrialSpec``
+(:meth:`Variant.overrides`: ``psm.params.horizon``, ..., ``psm.orientation.filter``,
+``psm.score``, ``sensor.preset``, ``sensor.rate_hz``; :meth:`Variant.apply`).
+Axes not given keep the benchmark's defaults (Table I, ``bno055``), so
 the default variant *is* the benchmark's PSM.
 """
 
@@ -99,12 +102,9 @@ class SensorVariant:
 
         return sensor_config(self.sensor, self.rate_hz)
 
-    def apply(self, spec: TrialSpec) -> TrialSpec:
-        """``spec`` recorded through this sensor (its site kept)."""
-        from scenarios.spec import SensorSpec
-
-        return spec.with_overrides(sensor=SensorSpec(preset=self.sensor, rate_hz=self.rate_hz,
-                                                     site=spec.sensor.site))
+    def overrides(self) -> dict:
+        """The ``scenarios.spec.TrialSpec`` fields this sensor variant sets (dotted paths)."""
+        return {"sensor.preset": self.sensor, "sensor.rate_hz": self.rate_hz}
 
     def nominal_rate_hz(self) -> float:
         """Hz, the rate the PSM is told: the device rate for a streaming link, the polling
@@ -185,14 +185,10 @@ class PSMVariant:
     def orientation_config(self) -> OrientationConfig:
         return OrientationConfig(filter=self.orientation)
 
-    def apply(self, spec: TrialSpec) -> TrialSpec:
-        """``spec`` judged by this PSM variant: its parameter axes over ``spec``'s parameters,
-        its orientation filter and scored output (``TrialSpec.with_overrides``)."""
-        return spec.with_overrides({
-            "psm.params": dataclasses.replace(spec.psm.params, **self.param_overrides()),
-            "psm.orientation": dataclasses.replace(spec.psm.orientation,
-                                                   filter=self.orientation),
-            "psm.score": self.score})
+    def overrides(self) -> dict:
+        """The ``scenarios.spec.TrialSpec`` fields this PSM variant sets (dotted paths)."""
+        return {**{f"psm.params.{k}": v for k, v in self.param_overrides().items()},
+                "psm.orientation.filter": self.orientation, "psm.score": self.score}
 
     def label(self) -> str:
         research = "" if self.score == "E" else f" [research score: {self.score}]"
@@ -227,10 +223,15 @@ class Variant:
     def psm_hash(self) -> str:
         return stable_hash(self.psm.to_dict())
 
+    def overrides(self) -> dict:
+        """Every ``scenarios.spec.TrialSpec`` field this variant sets, as dotted paths (the
+        module table's "sets" column)."""
+        return {**self.psm.overrides(), **self.sensor.overrides()}
+
     def apply(self, spec: TrialSpec) -> TrialSpec:
-        """``spec`` with this variant's sensor and PSM axes: a sweep point is an override of
-        the base spec (``scenarios.spec.TrialSpec.with_overrides``), not a parallel setup."""
-        return self.psm.apply(self.sensor.apply(spec))
+        """``spec`` with this variant's axes: a sweep point is an override of the base spec
+        (``scenarios.spec.TrialSpec.with_overrides``), not a parallel set-up."""
+        return spec.with_overrides(self.overrides())
 
 
 def stable_hash(obj: object) -> str:

@@ -133,3 +133,24 @@ def test_calibrated_thresholds_are_scored_and_resolved():
     assert TrialSpec.from_json(spec.to_json()) == spec
     with pytest.raises(OptionError, match=r"detectors\.calibration\.psm\.orientation"):
         benchmark_spec("bno055", {"detectors": {"psm": {"orientation": {"medium": 1.0}}}})
+
+
+def test_overrides_of_one_part_are_one_change():
+    """Raising both thresholds past each other's old value is one valid change, in any order;
+    a field given twice or a part replaced whole and in pieces is refused."""
+    a = TrialSpec().with_overrides({"psm.params.eps_em": 0.04, "psm.params.eps_ec": 0.05})
+    b = TrialSpec().with_overrides({"psm.params.eps_ec": 0.05, "psm.params.eps_em": 0.04})
+    assert a == b and (a.psm.params.eps_em, a.psm.params.eps_ec) == (0.04, 0.05)
+    with pytest.raises(OptionError, match="also replaced whole"):
+        TrialSpec().with_overrides({"psm.params": a.psm.params, "psm.params.horizon": 3})
+
+
+def test_a_sweep_variant_is_a_set_of_spec_overrides():
+    from scenarios.variants import make_variant
+
+    v = make_variant({"horizon": 4, "bins": 0.05, "orientation": "vqf", "rate": 25.0})
+    spec = v.apply(TrialSpec())
+    assert v.overrides()["psm.params.eps_theta"] == 0.05
+    assert (spec.psm.params.horizon, spec.psm.params.eps_omega) == (4, 0.05)
+    assert spec.sensor.rate_hz == 25.0 and spec.sensor.site == "chest"
+    assert spec == TrialSpec().with_overrides(v.overrides())
