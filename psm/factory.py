@@ -1,7 +1,8 @@
 """The one place a PSM is set up for a recording: body parameters, the recording's own rate, map.
 
 Every command and the Gymnasium env build their PSM through :func:`build_psm` (the simulation
-side through ``scenarios.pipeline.psm_for_recording``, which reads the rate from the recording),
+side through ``scenarios.spec.build_spec_psm``, whose resolved rate is the link's, or
+``scenarios.pipeline.psm_for_recording``, which reads the rate from the recording),
 so no caller can run the PSM at another rate than the samples arrive or with another body than
 the wearer's::
 

@@ -7,11 +7,13 @@
         [--video FILE.mp4]
     python -m scenarios.run --spec runs/fast-perturbed-0/config.json --out again
 
+builds the trial's resolved spec from the options (or reads it from ``--spec``;
+``scenarios.spec.TrialSpec``, docs/spec.md) and runs it with ``scenarios.spec.run_trial``:
 simulates the trial (``sim.trial.simulate_trial``), records it through the simulated BNO055
-(``sim.recording.record``), runs the PSM on the recording (``psm.model.PSM`` with the
-participant's m_b and l_b), scores the PSM and the baselines against the twin labels
-(``scenarios.evaluation``), prints the per-segment table, the scores and the events, and writes
-into ``--out`` (default ``runs/<speed>-<perturbed|clean>-<seed>/``):
+(``sim.recording.record``), runs the PSM on the recording (``psm.factory.build_psm``: the
+participant's m_b, l_b, r_b, the link's rate), scores the PSM and the baselines against the twin
+labels (``scenarios.evaluation``); then prints the per-segment table, the scores and the events,
+and writes into ``--out`` (default ``runs/<speed>-<perturbed|clean>-<seed>/``):
 
 ==========================  ===============================================================
 ``recording.parquet``       the recording with its metadata (``sim.recording.write_recording``)
