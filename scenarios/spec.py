@@ -299,6 +299,10 @@ class TrialSpec:
     def to_json(self) -> str:
         """Canonical JSON: sorted keys, two-space indent, floats as Python's shortest
         round-trip form (the same bytes in every process); ends with a newline."""
+        return self._canonical_json
+
+    @functools.cached_property
+    def _canonical_json(self) -> str:  # a frozen value: computed once per instance
         return json.dumps(self.to_dict(), sort_keys=True, indent=2, allow_nan=False) + "\n"
 
     def sha256(self) -> str:
