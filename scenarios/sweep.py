@@ -50,7 +50,8 @@ Table I variant and the benchmark judge the same trials.
 
 Maps: a bin size whose grid equals the packaged default map's (Table I: 0.03 -> 34 x 34 nodes)
 uses that map, like the benchmark. Another bin size gets a map rebuilt from the *same sources*
-(the default map's SisFall ADL recordings, ``psm.default_map``) at that grid, cached under
+(``scenarios.build_map``: simulated unperturbed map-seed trials of the packaged map's
+participants, its recorded ``build`` metadata) at that grid, cached under
 ``CACHE/maps``; rebuilding at 0.03 reproduces the packaged map exactly.
 """
 
