@@ -74,6 +74,10 @@ def trial_digests(participant: str, speed: str, seed: int, perturb: bool,
     out["contacts_and_model"] = hashlib.sha256(json.dumps(
         [trial.max_penetration_m, trial.warnings, trial.model_hash], sort_keys=True).encode()
     ).hexdigest()
+    # The contacts alone (recorded on main at 67207a3), so that a change of the model hash
+    # alone (re-recorded in contacts_and_model) still leaves the contact depths pinned.
+    out["contacts"] = hashlib.sha256(json.dumps(
+        [trial.max_penetration_m, trial.warnings], sort_keys=True).encode()).hexdigest()
     out["labels"] = {name: digest_array(getattr(trial.labels, name))
                      for name in ("unsafe_orientation", "unsafe_velocity", "unsafe")}
     rec = record(trial, "bno055")
