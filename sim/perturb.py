@@ -674,6 +674,12 @@ class PerturbationHook:
                         | np.any(rotvec[1:] != 0, axis=1) | np.any(offset[1:] != 0, axis=1)
                         | self._slippery)
 
+    @property
+    def active(self) -> np.ndarray:
+        """(intervals,) bool: whether anything acts in control interval ``k`` (where not,
+        ``disturbance`` is ``None``)."""
+        return self._active
+
     def first_interval(self) -> int:
         """The first control interval in which anything acts (``len`` of the trial if none)."""
         hits = np.flatnonzero(self._active)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+import mujoco
 import numpy as np
 
 from psm.errors import OptionError
@@ -37,7 +38,7 @@ from sim.perturb import (
 )
 from sim.seeding import stream, trial_seed_sequence
 from sim.truth import ImuTruth
-from sim.world import World, WorldCheckpoint, build_model, check_sites, model_hash
+from sim.world import Disturbance, World, build_model, check_sites, model_hash, settle
 
 
 @dataclass(frozen=True)
@@ -158,82 +159,213 @@ class SimulatedTrial:
         return kinds[np.where(ev == NO_EVENT, len(self.perturbations), ev)]
 
 
-def _run_world(world: World, hook: PerturbationHook | None, *,
-               checkpoint_at: int | None = None) -> WorldCheckpoint | None:
-    """Run ``world`` from its current interval to the end; return its checkpoint taken at the
-    start of interval ``checkpoint_at`` (if given)."""
-    checkpoint = None
-    while not world.done:
-        if world.interval == checkpoint_at:
-            checkpoint = world.checkpoint()
-        world.step(None if hook is None else hook.disturbance(world))
-    return checkpoint
+_SETTLED: dict[tuple, mujoco.MjData] = {}
+_SETTLED_MAX = 32
+
+
+def _settled_start(participant: Participant, sites: tuple[str, ...], model: mujoco.MjModel,
+                   plan: MotionPlan) -> mujoco.MjData:
+    """``sim.world.settle(model, plan)``, computed once per participant, sites and first posture
+    in a process: the settled state is a function of the compiled model and the plan's first
+    sample only (the lying posture, the same for every seed), whose bytes are the key."""
+    key = (participant, sites, plan.pelvis_pos[0].tobytes(), plan.pelvis_quat[0].tobytes(),
+           plan.ctrl[0].tobytes(), float(model.opt.timestep))
+    data = _SETTLED.get(key)
+    if data is None:
+        if len(_SETTLED) >= _SETTLED_MAX:
+            _SETTLED.pop(next(iter(_SETTLED)))
+        data = _SETTLED[key] = settle(model, plan)
+    return data
+
+
+def combine_disturbances(scripted: Disturbance | None, extra: Disturbance | None
+                         ) -> Disturbance | None:
+    """What acts in one interval: the stumble's disturbance (``scripted``) and ``extra`` (an
+    assistive device, the Gymnasium env's action) together. ``None`` where neither acts; either
+    alone as it is; both: wrenches, pelvis shifts, rotation vectors and reference offsets added,
+    the foot friction ``extra``'s where it gives one."""
+    if extra is None:
+        return scripted
+    if scripted is None:
+        return extra
+    return Disturbance(
+        scripted.wrench_w + extra.wrench_w, scripted.pelvis_shift_w + extra.pelvis_shift_w,
+        scripted.pelvis_rotvec_w + extra.pelvis_rotvec_w, scripted.ctrl_offset + extra.ctrl_offset,
+        scripted.foot_friction if extra.foot_friction is None else extra.foot_friction)
+
+
+class TrialRun:
+    """One trial as explicit state, stepped one control interval at a time::
+
+        run = TrialRun(key, config)            # plan, stumbles, hook, world at t = 0
+        while not run.done:
+            run.step(extra)                    # extra: sim.world.Disturbance or None
+        trial = run.finish()                   # SimulatedTrial (labels against the twin)
+
+    ``run.run()`` steps to the end with no extra disturbance (what :func:`simulate_trial` does),
+    in C wherever nothing acts (``World.advance``).
+
+    The run and its *twin* (the same trial with nothing acting but the script) are one computation
+    until the first interval in which something acts (a stumble, ``PerturbationHook``, or an
+    ``extra``): there the twin is forked off the run (``World.fork``, the *branch*) and continues
+    on its own, in C, as far as it is asked for (``twin_rows``, :meth:`finish`). Before the branch
+    the twin's samples are the run's, bit for bit (``tests/test_perturb.py``).
+
+    Args:
+        key: the trial.
+        config: the simulation settings (motion, stumbles, labels).
+        sites: the IMU sites whose truth is kept (``sim.world.SENSOR_SITES``).
+    """
+
+    def __init__(self, key: TrialKey, config: SimulationConfig | None = None, *,
+                 sites=("chest",)) -> None:
+        self.key = key
+        self.config = config or SimulationConfig()
+        self.participant = get_participant(key.participant)
+        self.sites = check_sites(sites)
+        seq = key.seed_sequence()
+        model = build_model(self.participant, self.sites)
+        self.plan: MotionPlan = plan_motion(self.participant, key.speed, stream(seq, "motion"),
+                                            dt=model.opt.timestep, config=self.config.motion)
+        self.world = World(model, self.plan,
+                           start=_settled_start(self.participant, self.sites, model, self.plan))
+        self.perturbations: tuple[Perturbation, ...] = ()
+        self.hook: PerturbationHook | None = None
+        if key.perturb:
+            self.perturbations = draw_perturbations(
+                self.plan, self.config.perturbation, stream(seq, "perturb"),
+                body_mass_kg=body_mass_kg(model))
+            self.hook = PerturbationHook(self.perturbations, self.plan, model,
+                                         control_dt=self.world.control_dt)
+        self._twin: World | None = None
+        self.branch: int | None = None
+        """The first control interval in which something acted (``None`` before it)."""
+
+    @property
+    def done(self) -> bool:
+        return self.world.done
+
+    @property
+    def interval(self) -> int:
+        """Control intervals simulated so far."""
+        return self.world.interval
+
+    @property
+    def n_intervals(self) -> int:
+        return self.world.n_intervals
+
+    @property
+    def control_dt(self) -> float:
+        return self.world.control_dt
+
+    def step(self, extra: Disturbance | None = None) -> None:
+        """Advance one control interval: the stumble's disturbance of this interval (if any)
+        together with ``extra`` (:func:`combine_disturbances`)."""
+        world = self.world
+        scripted = None if self.hook is None else self.hook.disturbance(world)
+        disturbance = combine_disturbances(scripted, extra)
+        if disturbance is not None and self.branch is None:
+            self.branch = world.interval
+            self._twin = world.fork()
+        world.step(disturbance)
+
+    def run(self) -> None:
+        """Step to the end of the script with no extra disturbance: in one call into MuJoCo
+        between the intervals in which a stumble acts, one interval at a time in them."""
+        world = self.world
+        active = (np.zeros(0, dtype=np.int64) if self.hook is None
+                  else np.flatnonzero(self.hook.active))
+        while not world.done:
+            later = active[active >= world.interval]
+            quiet_until = int(later[0]) if later.size else world.n_intervals
+            if quiet_until > world.interval:
+                world.advance(min(quiet_until, world.n_intervals) - world.interval)
+            else:
+                self.step()
+
+    def twin_world(self) -> World | None:
+        """The twin's world, advanced to the run's interval (``None`` before the branch)."""
+        return self._twin_until(self.world.interval)
+
+    def _twin_until(self, interval: int) -> World | None:
+        twin = self._twin
+        if twin is not None and twin.interval < interval:
+            twin.advance(interval - twin.interval)
+        return twin
+
+    def twin_rows(self, index: np.ndarray, *, ahead: int = 0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The twin's truth rows ``index`` (as ``World.truth_rows``), simulated as far as the run
+        (and, to save calls, up to ``ahead`` intervals further); the run's own rows before the
+        branch."""
+        twin = self._twin
+        if twin is None:
+            return self.world.truth_rows(index)
+        need = self.world.interval
+        if twin.interval < need:
+            self._twin_until(min(need + ahead, twin.n_intervals))
+        return twin.truth_rows(index)
+
+    def finish(self) -> SimulatedTrial:
+        """The trial as simulated so far (all of it once :attr:`done`), labelled against its twin
+        up to the same time: a perturbed trial, or any run in which something acted, has twin
+        labels (``sim.labels.twin_labels``); an unperturbed run in which nothing acted has none."""
+        world, key, cfg = self.world, self.key, self.config
+        if world.interval < 1:
+            raise RuntimeError("TrialRun.finish needs at least one simulated interval")
+        truth = world.truth()
+        twin = self.twin_world()
+        twin_truth: ImuTruth | None = None
+        warnings = world.warnings()
+        surfaces = world.max_penetration_m
+        if twin is not None:
+            twin_truth = twin.truth()
+            surfaces = np.maximum(surfaces, twin.max_penetration_m)
+            for name, count in twin.warnings().items():
+                warnings[name] = max(warnings.get(name, 0), count)
+        elif key.perturb:
+            twin_truth = world.truth()  # nothing acted: the run is its own twin
+        n = len(truth)
+        segment_index = self.plan.segment_index(truth.t)
+        event_index = np.full(n, NO_EVENT, dtype=np.int64)
+        for k, p in enumerate(self.perturbations):
+            event_index[(truth.t >= p.onset_s) & (truth.t < p.onset_s + p.duration_s)] = k
+        labels = (twin_labels(truth, twin_truth, self.perturbations, cfg.labels)
+                  if twin_truth is not None else no_labels(n))
+        return SimulatedTrial(
+            key=key,
+            participant=self.participant,
+            truth=truth,
+            twin_truth=twin_truth,
+            segments=self.plan.segments,
+            segment_index=np.asarray(segment_index, dtype=np.int64),
+            perturbations=self.perturbations,
+            event_index=event_index,
+            labels=labels,
+            qpos=world.qpos(),
+            control_dt=world.control_dt,
+            model_hash=model_hash(self.participant, self.sites),
+            warnings=warnings,
+            max_penetration_m={s: float(v) for s, v in zip(N.SUPPORT_SURFACES, surfaces,
+                                                             strict=True)},
+            site_truths={site: truth if site == "chest" else world.truth(site)
+                         for site in self.sites},
+        )
 
 
 def simulate_trial(key: TrialKey, config: SimulationConfig | None = None, *,
                    sites=("chest",)) -> SimulatedTrial:
-    """Simulate the trial ``key`` (and, if perturbed, its unperturbed twin) and label it.
+    """Simulate the trial ``key`` (and, if perturbed, its unperturbed twin) and label it:
+    ``TrialRun(key, config, sites=sites)``, run to the end (:meth:`TrialRun.run`), finished.
 
     ``sites`` are the IMU sites whose truth is kept (``sim.world.SENSOR_SITES``); the extra site
     does not change the physics, so the chest's truth and the labels do not depend on it.
 
     The perturbed run branches off the twin at the first control interval in which a stumble acts
-    (``PerturbationHook.first_interval``; ``World.checkpoint`` / ``restore``): before that the two
-    runs are the same computation, so the branch is bit-identical to a perturbed run from t = 0
+    (``PerturbationHook.first_interval``; ``World.fork``): before that the two runs are the same
+    computation, so the branch is bit-identical to a perturbed run from t = 0
     (``tests/test_perturb.py``) and saves its unperturbed part.
     """
-    cfg = config or SimulationConfig()
-    participant = get_participant(key.participant)
-    seq = key.seed_sequence()
-    sites = check_sites(sites)
-    model = build_model(participant, sites)
-    plan: MotionPlan = plan_motion(participant, key.speed, stream(seq, "motion"),
-                                   dt=model.opt.timestep, config=cfg.motion)
-    world = World(model, plan)
-    perturbations: tuple[Perturbation, ...] = ()
-    twin_truth = None
-    twin_warnings: dict[str, int] = {}
-    twin_penetration = np.zeros(len(N.SUPPORT_SURFACES))
-    world.reset()
-    if key.perturb:
-        perturbations = draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
-                                           body_mass_kg=body_mass_kg(model))
-        hook = PerturbationHook(perturbations, plan, model, control_dt=world.control_dt)
-        branch = _run_world(world, None, checkpoint_at=hook.first_interval())
-        twin_truth = world.truth()
-        twin_warnings, twin_penetration = world.warnings(), world.max_penetration_m.copy()
-        if branch is not None:
-            world.restore(branch)
-            _run_world(world, hook)
-    else:
-        _run_world(world, None)
-    truth = world.truth()
-    n = len(truth)
-    segment_index = plan.segment_index(truth.t)
-    event_index = np.full(n, NO_EVENT, dtype=np.int64)
-    for k, p in enumerate(perturbations):
-        event_index[(truth.t >= p.onset_s) & (truth.t < p.onset_s + p.duration_s)] = k
-    labels = (twin_labels(truth, twin_truth, perturbations, cfg.labels)
-              if twin_truth is not None else no_labels(n))
-    surfaces = np.maximum(world.max_penetration_m, twin_penetration)
-    warnings = dict(twin_warnings)
-    for name, count in world.warnings().items():
-        warnings[name] = max(warnings.get(name, 0), count)
-    return SimulatedTrial(
-        key=key,
-        participant=participant,
-        truth=truth,
-        twin_truth=twin_truth,
-        segments=plan.segments,
-        segment_index=np.asarray(segment_index, dtype=np.int64),
-        perturbations=perturbations,
-        event_index=event_index,
-        labels=labels,
-        qpos=world.qpos(),
-        control_dt=world.control_dt,
-        model_hash=model_hash(participant, sites),
-        warnings=warnings,
-        max_penetration_m={s: float(v) for s, v in zip(N.SUPPORT_SURFACES, surfaces,
-                                                         strict=True)},
-        site_truths={site: truth if site == "chest" else world.truth(site) for site in sites},
-    )
+    run = TrialRun(key, config, sites=sites)
+    run.run()
+    return run.finish()

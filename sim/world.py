@@ -26,6 +26,17 @@ the interval, and puts the model's own back as soon as the disturbance no longer
 on ``reset`` / ``restore``).
 Truth is recorded at every physics step: sample ``i`` is the state at ``t = i * timestep``
 (MuJoCo evaluates sensors at the start of ``mj_step``).
+
+Where nothing but the script acts, ``World.advance(k)`` steps ``k`` intervals in one call into
+MuJoCo (``mujoco.rollout``: the script's controls and pelvis targets precomputed as one array,
+the sensor data written straight into the world's buffer), bit for bit ``k`` calls of
+``step(None)`` (``tests/test_world.py``). ``World.fork()`` copies a world (its own model copy,
+data and buffers), e.g. to continue a run's unperturbed twin beside it.
+
+The deepest contact penetration per support surface (``max_penetration_m``) is read from one
+MuJoCo contact sensor per surface (:data:`CONTACT_PROBES`: the smallest signed distance of its
+contacts at each step; sensors never act on the physics), at the last physics step of every
+control interval.
 """
 
 from __future__ import annotations
@@ -39,6 +50,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from models import MODEL_DIR
 from sim import names as N
@@ -74,6 +86,13 @@ WAIST_SITE_POS_M: tuple[float, float, float] = (0.10, 0.0, 0.10)
 at the front of the abdomen, 0.10 m above the hip joint centres (about the level of the iliac
 crests, where a belt sits); its frame is the pelvis's (x anterior, y left, z up at qpos0)."""
 
+CONTACT_PROBES: tuple[str, ...] = tuple(f"contact_depth_{g}" for g in N.SUPPORT_SURFACES)
+"""Names of the contact sensors, one per support surface (``sim.names.SUPPORT_SURFACES``), that
+give the smallest signed distance (m, negative when penetrating) among that geom's contacts at each
+physics step (0 when it has none)."""
+
+_MINDIST = 1  # the contact sensor's reduce="mindist" (MJCF <contact reduce=...>)
+
 _SIGNALS = (("quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT), ("gyro", mujoco.mjtSensor.mjSENS_GYRO),
             ("acc", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
             ("mag", mujoco.mjtSensor.mjSENS_MAGNETOMETER),
@@ -100,6 +119,14 @@ def _add_waist_imu(spec: mujoco.MjSpec, scale: float) -> None:
     for signal, kind in _SIGNALS:
         spec.add_sensor(name=N.sensor_name("waist", signal), type=kind,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=N.WAIST_IMU_SITE)
+
+
+def _add_contact_probes(spec: mujoco.MjSpec) -> None:
+    """The contact sensors :data:`CONTACT_PROBES` (one per support surface, appended last)."""
+    for name, surface in zip(CONTACT_PROBES, N.SUPPORT_SURFACES, strict=True):
+        spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_CONTACT,
+                        objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=surface,
+                        intprm=[1 << int(mujoco.mjtConDataField.mjCONDATA_DIST), _MINDIST, 1])
 
 
 def _humanoid_bodies(spec: mujoco.MjSpec) -> list:
@@ -142,6 +169,7 @@ def build_spec(participant: Participant, sites=("chest",)) -> mujoco.MjSpec:
         act.biasprm[2] *= gain
     if "waist" in sites:
         _add_waist_imu(spec, s)
+    _add_contact_probes(spec)
     return spec
 
 
@@ -283,8 +311,34 @@ class WorldCheckpoint:
     interval: int
     data: mujoco.MjData
     disturbance: Disturbance
-    max_penetration_m: np.ndarray
     foot_friction: np.ndarray
+
+
+_FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+_SCRIPT_INPUTS = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
+                     | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+"""What the script sets at every physics step (actuator references, pelvis target), in the order
+of ``mj_stateSize``'s layout: ctrl (nu), mocap_pos (3), mocap_quat (4)."""
+
+
+def settle(model: mujoco.MjModel, plan: MotionPlan) -> mujoco.MjData:
+    """The humanoid at rest in ``plan``'s first posture at t = 0: placed in it, its references and
+    pelvis target held there for ``SETTLE_S`` (unrecorded; one ``mj_step(..., nstep)`` call), the
+    clock then set back to 0. A pure function of the model and the plan's first sample."""
+    d = mujoco.MjData(model)
+    a = int(model.joint(N.ROOT_JOINT).qposadr[0])
+    qadr = np.array([model.jnt_qposadr[model.joint(j).id] for j in N.ACTUATED_JOINTS])
+    mocap = int(model.body_mocapid[model.body(N.PELVIS_TARGET).id])
+    d.qpos[a:a + 3] = plan.pelvis_pos[0]
+    d.qpos[a + 3:a + 7] = plan.pelvis_quat[0]
+    d.qpos[qadr] = plan.ctrl[0]
+    d.ctrl[:] = plan.ctrl[0]
+    d.mocap_pos[mocap] = plan.pelvis_pos[0]
+    d.mocap_quat[mocap] = plan.pelvis_quat[0]
+    mujoco.mj_step(model, d, nstep=round(SETTLE_S / model.opt.timestep))
+    d.time = 0.0
+    mujoco.mj_forward(model, d)
+    return d
 
 
 def raw_step_rate(model: mujoco.MjModel, *, seconds: float = 2.0,
@@ -328,13 +382,15 @@ class World:
     """One trial's simulation, stepped one control interval at a time (see the module docstring).
 
     Args:
-        model: from :func:`build_model`.
+        model: from :func:`build_model` (the world changes its foot friction during a slip).
         plan: the trial's references at the model's timestep.
         control_dt: control interval, s (a whole number of physics steps).
+        start: the state at t = 0 (:func:`settle` of this model and plan; default: settle now).
+            It is copied, never changed.
     """
 
     def __init__(self, model: mujoco.MjModel, plan: MotionPlan, *,
-                 control_dt: float = CONTROL_DT_S) -> None:
+                 control_dt: float = CONTROL_DT_S, start: mujoco.MjData | None = None) -> None:
         dt = model.opt.timestep
         substeps = round(control_dt / dt)
         if substeps < 1 or abs(substeps * dt - control_dt) > 1e-12:
@@ -342,6 +398,9 @@ class World:
                              f"got {control_dt}")
         if not np.allclose(np.diff(plan.t[:2]), dt):
             raise ValueError(f"plan must be sampled at the model timestep {dt} s")
+        if model.nmocap != 1:
+            raise ValueError(f"the model must have one mocap body (the pelvis target); "
+                             f"it has {model.nmocap}")
         self.model = model
         self.data = mujoco.MjData(model)
         self.plan = plan
@@ -349,15 +408,10 @@ class World:
         self.control_dt = control_dt
         self.n_intervals = (plan.t.shape[0] - 1) // substeps
         self._sensors = SensorLayout.of(model)
+        probes = [model.sensor(name) for name in CONTACT_PROBES]
+        self._probes = np.array([int(p.adr[0]) for p in probes])
         self._thorax = model.body(N.THORAX).id
         self._mocap = int(model.body_mocapid[model.body(N.PELVIS_TARGET).id])
-        self._qadr = np.array([model.jnt_qposadr[model.joint(j).id] for j in N.ACTUATED_JOINTS])
-        root = model.joint(N.ROOT_JOINT)
-        self._root_qadr = int(root.qposadr[0])
-        surfaces = [model.geom(g).id for g in N.SUPPORT_SURFACES]
-        self._surface_of_geom = np.full(model.ngeom, -1)
-        self._surface_of_geom[surfaces] = np.arange(len(surfaces))
-        self._surface_list = self._surface_of_geom.tolist()
         self._ramp = np.arange(substeps) / substeps
         n = self.n_intervals * substeps
         self._sensordata = np.zeros((n, model.nsensordata))
@@ -365,7 +419,9 @@ class World:
         self._foot_geoms = np.array([model.geom(g).id for g in N.FOOT_GEOMS])
         self._base_friction = model.geom_friction[self._foot_geoms, 0].copy()
         self._foot_friction = self._base_friction.copy()
-        self._settled: mujoco.MjData | None = None
+        self._settled = _copy_data(model, start) if start is not None else settle(model, plan)
+        self._script: np.ndarray | None = None  # (n, ncontrol) script inputs, on first advance
+        self._rollout: rollout.Rollout | None = None
         # Views into MjData (valid for its lifetime; mj_copyData writes through them).
         self._views = (self.data.ctrl, self.data.mocap_pos[self._mocap],
                        self.data.mocap_quat[self._mocap], self.data.sensordata)
@@ -374,46 +430,21 @@ class World:
     # -- state -----------------------------------------------------------------------------
 
     def reset(self) -> None:
-        """Back to t = 0 with the humanoid in the plan's first posture, at rest.
-
-        The first call settles the body for ``SETTLE_S`` (unrecorded) and keeps that state; later
-        calls restore it, so every run of a ``World`` starts from the bit-identical state."""
-        m, d = self.model, self.data
+        """Back to t = 0 with the humanoid in the plan's first posture, at rest (the settled
+        state, so every run of a ``World`` starts from the bit-identical state)."""
         self._set_foot_friction(self._base_friction)
-        if self._settled is None:
-            self._settle()
-            self._settled = _copy_data(m, d)
-        else:
-            mujoco.mj_copyData(d, m, self._settled)
+        mujoco.mj_copyData(self.data, self.model, self._settled)
         self.interval = 0
         self._disturbance = NO_DISTURBANCE
-        self.max_penetration_m = np.zeros(len(N.SUPPORT_SURFACES))
         self._sensordata[:] = 0.0
-        self._qpos[0] = d.qpos
-
-    def _settle(self) -> None:
-        m, d, p = self.model, self.data, self.plan
-        mujoco.mj_resetData(m, d)
-        a = self._root_qadr
-        d.qpos[a:a + 3] = p.pelvis_pos[0]
-        d.qpos[a + 3:a + 7] = p.pelvis_quat[0]
-        d.qpos[self._qadr] = p.ctrl[0]
-        d.ctrl[:] = p.ctrl[0]
-        d.mocap_pos[self._mocap] = p.pelvis_pos[0]
-        d.mocap_quat[self._mocap] = p.pelvis_quat[0]
-        # Settle into the first posture (unrecorded), so that the trial starts at rest.
-        for _ in range(round(SETTLE_S / m.opt.timestep)):
-            mujoco.mj_step(m, d)
-        d.time = 0.0
-        mujoco.mj_forward(m, d)
+        self._qpos[0] = self.data.qpos
 
     def checkpoint(self) -> WorldCheckpoint:
-        """The complete state between two intervals (physics, interval, disturbance, contact
-        record), to :meth:`restore` later. The recorded samples so far stay in the world's
+        """The complete state between two intervals (physics, interval, disturbance, foot
+        friction), to :meth:`restore` later. The recorded samples so far stay in the world's
         buffers; a restore keeps the ones before the checkpoint."""
         return WorldCheckpoint(self.interval, _copy_data(self.model, self.data),
-                               self._disturbance, self.max_penetration_m.copy(),
-                               self._foot_friction.copy())
+                               self._disturbance, self._foot_friction.copy())
 
     def restore(self, checkpoint: WorldCheckpoint) -> None:
         """Continue from ``checkpoint`` (taken from this world): stepping on from it is
@@ -422,9 +453,22 @@ class World:
         mujoco.mj_copyData(self.data, self.model, checkpoint.data)
         self.interval = checkpoint.interval
         self._disturbance = checkpoint.disturbance
-        self.max_penetration_m = checkpoint.max_penetration_m.copy()
         self._set_foot_friction(checkpoint.foot_friction)
         self._sensordata[self.interval * self.substeps:] = 0.0
+
+    def fork(self) -> World:
+        """An independent copy of this world as it is now (its own copy of the model, with the
+        model's own foot friction, its own data and buffers, the samples so far copied): stepping
+        either never changes the other, and the copy steps on bit for bit as this world would."""
+        model = copy.copy(self.model)
+        model.geom_friction[self._foot_geoms, 0] = self._base_friction
+        other = World(model, self.plan, control_dt=self.control_dt, start=self._settled)
+        other._script = self._script
+        n = self.interval * self.substeps
+        other._sensordata[:n] = self._sensordata[:n]
+        other._qpos[: self.interval + 1] = self._qpos[: self.interval + 1]
+        other.restore(self.checkpoint())
+        return other
 
     @property
     def time(self) -> float:
@@ -434,6 +478,16 @@ class World:
     @property
     def done(self) -> bool:
         return self.interval >= self.n_intervals
+
+    @property
+    def max_penetration_m(self) -> np.ndarray:
+        """(len(SUPPORT_SURFACES),) m, the deepest contact penetration per support surface at the
+        end of the control intervals simulated so far (0 where there was none)."""
+        ends = self._sensordata[self.substeps - 1:self.interval * self.substeps:self.substeps]
+        if not ends.shape[0]:
+            return np.zeros(len(N.SUPPORT_SURFACES))
+        deepest = -ends[:, self._probes].min(axis=0)
+        return np.where(deepest > 0.0, deepest, 0.0)
 
     # -- stepping --------------------------------------------------------------------------
 
@@ -474,7 +528,58 @@ class World:
         self._disturbance = new
         self.interval += 1
         self._qpos[self.interval] = d.qpos
-        self._track_penetration()
+
+    def advance(self, intervals: int) -> None:
+        """Advance ``intervals`` control intervals with nothing but the script acting, bit for bit
+        as many ``step(None)`` calls, but in one call into MuJoCo (``mujoco.rollout``).
+
+        If the last interval was disturbed (or a foot is slippery), the first interval is a
+        ``step(None)``, which ramps the disturbance back to zero. ``mujoco.rollout`` stops at the
+        first MuJoCo warning; then the intervals are stepped again one by one from the start, so
+        that the run (and its warning counts) is exactly that of ``step``."""
+        if isinstance(intervals, bool) or not isinstance(intervals, int | np.integer) \
+                or not 0 <= intervals <= self.n_intervals - self.interval:
+            raise ValueError(f"intervals must be an integer in [0, "
+                             f"{self.n_intervals - self.interval}]; got {intervals!r}")
+        if intervals and (self._disturbance is not NO_DISTURBANCE
+                          or self._foot_friction is not self._base_friction):
+            self.step(None)
+            intervals -= 1
+        if not intervals:
+            return
+        m, d = self.model, self.data
+        if self._script is None:
+            p, n = self.plan, self.n_intervals * self.substeps
+            self._script = np.ascontiguousarray(np.concatenate(
+                [p.ctrl[:n], p.pelvis_pos[:n], p.pelvis_quat[:n]], axis=1), dtype=np.float64)
+        if self._rollout is None:
+            self._rollout = rollout.Rollout(nthread=0)
+        i0 = self.interval * self.substeps
+        n = intervals * self.substeps
+        start = np.empty((1, mujoco.mj_stateSize(m, _FULLPHYSICS)))
+        mujoco.mj_getState(m, d, start[0], _FULLPHYSICS)
+        warmstart = d.qacc_warmstart.copy()[None]
+        warnings = [int(w.number) for w in d.warning]
+        states = np.empty((1, n, start.shape[1]))
+        self._rollout.rollout([m], [d], start, self._script[None, i0:i0 + n],
+                              control_spec=_SCRIPT_INPUTS, skip_checks=True, nstep=n,
+                              initial_warmstart=warmstart, state=states,
+                              sensordata=self._sensordata[None, i0:i0 + n])
+        if any(w.number for w in d.warning):
+            # Back to the start (state, warm start, warning counts) and step one by one.
+            mujoco.mj_setState(m, d, start[0], _FULLPHYSICS)
+            d.qacc_warmstart[:] = warmstart[0]
+            for w, number in zip(d.warning, warnings, strict=True):
+                w.number = number
+            for _ in range(intervals):
+                self.step(None)
+            return
+        for w, number in zip(d.warning, warnings, strict=True):
+            w.number = number  # rollout clears the counts; none were added
+        k = self.interval
+        qpos = slice(1, 1 + m.nq)  # the full-physics state is (time, qpos, qvel, ...)
+        self._qpos[k + 1:k + intervals + 1] = states[0, self.substeps - 1::self.substeps, qpos]
+        self.interval += intervals
 
     def _set_foot_friction(self, friction: np.ndarray) -> None:
         if friction is self._foot_friction:  # the common case: nothing slips, nothing changes
@@ -484,19 +589,6 @@ class World:
         # keep the base array itself when back to it, so the next interval skips the check
         self._foot_friction = (self._base_friction if np.array_equal(friction, self._base_friction)
                                else np.array(friction, dtype=float))
-
-    def _track_penetration(self) -> None:
-        n = self.data.ncon
-        if n == 0:
-            return
-        contact = self.data.contact
-        surface_of_geom = self._surface_list
-        deepest = self.max_penetration_m
-        # plain Python on the few contacts: cheaper than numpy calls on arrays this small
-        for (g1, g2), dist in zip(contact.geom.tolist(), contact.dist.tolist(), strict=True):
-            s = max(surface_of_geom[g1], surface_of_geom[g2])
-            if s >= 0 and -dist > deepest[s]:
-                deepest[s] = -dist
 
     # -- read-out --------------------------------------------------------------------------
 
