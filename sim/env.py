@@ -108,19 +108,12 @@ from psm.levels import LEVELS
 from psm.model import Sample
 from sim.bno055 import PRESET_NAMES, preset
 from sim.bno055.config import DEG, STANDARD_GRAVITY
-from sim.labels import LabelConfig, orientation_departure, twin_labels, velocity_departure
-from sim.motions import SEGMENTS, SPEEDS, plan_motion
+from sim.labels import angular_velocity_departure, orientation_departure
+from sim.motions import SEGMENTS, SPEEDS
 from sim.participants import PARTICIPANTS, get_participant
-from sim.perturb import (
-    PerturbationConfig,
-    PerturbationHook,
-    body_mass_kg,
-    draw_perturbations,
-)
 from sim.seeding import stream
 from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
-from sim.trial import TrialKey
-from sim.truth import ImuTruth
+from sim.trial import SimulationConfig, TrialKey, TrialRun
 from sim.world import CONTROL_DT_S, Disturbance, World, build_model
 
 ENV_ID = "psm_testbed/BedroomToWashroom-v0"
@@ -128,6 +121,9 @@ MAX_EPISODE_STEPS = 8000
 """Registered ``TimeLimit`` (10 ms steps: 80 s), above the longest script (``docs/env.md``)."""
 SAMPLE_FIELDS: tuple[str, ...] = tuple(f"{g}_{a}" for g in ("acc", "gyr", "mag") for a in "xyz")
 PSM_FIELDS: tuple[str, ...] = ("E_theta", "E_omega", "level_theta", "level_omega")
+TWIN_AHEAD_INTERVALS = 100
+"""After the branch the twin is simulated ahead of the episode in blocks of this many control
+intervals (1 s), one call into MuJoCo each (``sim.trial.TrialRun.twin_rows``)."""
 
 
 @dataclass(frozen=True)
@@ -172,8 +168,9 @@ class EnvConfig:
         max_force_n: N, bound of each assistive force component.
         max_torque_nm: N·m, bound of each assistive torque component.
         reward: reward weights.
-        labels: twin-label thresholds for the live ground truth.
-        perturbation: how stumbles are drawn.
+        simulation: the trial's settings (``sim.trial.SimulationConfig``: the motion script, how
+            stumbles are drawn, the twin-label thresholds of the live ground truth), exactly as
+            ``sim.trial.simulate_trial`` takes them.
     """
 
     speed: str = "medium"
@@ -184,8 +181,7 @@ class EnvConfig:
     max_force_n: float = 150.0
     max_torque_nm: float = 30.0
     reward: RewardConfig = field(default_factory=RewardConfig)
-    labels: LabelConfig = field(default_factory=LabelConfig)
-    perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
         if self.speed not in SPEEDS:
@@ -200,6 +196,9 @@ class EnvConfig:
         _check_bool("include_psm", self.include_psm)
         for name in ("max_force_n", "max_torque_nm"):
             _check_number(name, getattr(self, name), minimum=0.0, strict=True)
+        if not isinstance(self.simulation, SimulationConfig):
+            raise ValueError(f"simulation must be a sim.trial.SimulationConfig; "
+                             f"got {self.simulation!r}")
 
 
 class BedroomToWashroomEnv(gymnasium.Env):
@@ -214,7 +213,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
                  max_torque_nm: float = 30.0, unsafe_cost_weight: float = 1.0,
                  psm_risk_cost_weight: float = 0.1, ctrl_cost_weight: float = 0.0,
                  width: int = 480, height: int = 360, camera_id: int | None = None,
-                 camera_name: str | None = None) -> None:
+                 camera_name: str | None = None,
+                 simulation: SimulationConfig | None = None) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError("render_mode must be one of None, "
                              f"{', '.join(map(repr, self.metadata['render_modes']))}; "
@@ -228,7 +228,9 @@ class BedroomToWashroomEnv(gymnasium.Env):
                               ctrl_cost_weight=ctrl_cost_weight)
         self.config = EnvConfig(speed=speed, participant=participant, perturb=perturb,
                                 sensor=sensor, include_psm=include_psm, max_force_n=max_force_n,
-                                max_torque_nm=max_torque_nm, reward=reward)
+                                max_torque_nm=max_torque_nm, reward=reward,
+                                simulation=SimulationConfig() if simulation is None
+                                else simulation)
         self.render_mode = render_mode
         self.participant = get_participant(participant)
         self.model = build_model(self.participant)
@@ -251,6 +253,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._episode = -1
         self._renderer = None
         self._figure = None
+        self.run: TrialRun | None = None
         self.world: World | None = None
 
     # -- spaces ----------------------------------------------------------------------------
@@ -285,24 +288,22 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self.key = TrialKey(participant=cfg.participant, speed=cfg.speed, seed=self._base_seed,
                             trial=self._episode, perturb=cfg.perturb)
         seq = self.key.seed_sequence()
-        plan = plan_motion(self.participant, cfg.speed, stream(seq, "motion"),
-                           dt=self.model.opt.timestep)
-        self.plan = plan
-        world = World(self.model, plan)
-        self.perturbations = (draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
-                                                 body_mass_kg=body_mass_kg(self.model))
-                              if cfg.perturb else ())
-        self._hook = PerturbationHook(self.perturbations, plan, self.model,
-                                      control_dt=world.control_dt)
-        # The twin: the same trial without stumbles and without assistance.
-        while not world.done:
-            world.step(None)
-        self._twin = world.truth()
-        world.reset()
-        self.world = world
-        self._segment_index = plan.segment_index(self._twin.t)
-        self._sensor = affine_sensor(self._twin.t, self.sensor_config,
-                                     lambda: stream(seq, "sensor"))
+        # The trial itself: sim.trial's own code (plan, stumbles, hook, world; the twin is forked
+        # off at the first interval in which anything acts and simulated ahead in C).
+        self.run = run = TrialRun(self.key, cfg.simulation)
+        self.world = run.world
+        self.plan = run.plan
+        self.perturbations = run.perturbations
+        world = run.world
+        t = np.arange(world.n_intervals * world.substeps) * self.model.opt.timestep
+        self._segment_index = self.plan.segment_index(t)
+        self._event_index = np.full(world.n_intervals, -1, dtype=np.int64)
+        # the start of each interval as the clock reads it (world.time - control_dt)
+        starts = np.arange(1, world.n_intervals + 1) * world.control_dt - world.control_dt
+        for k, p in enumerate(self.perturbations):
+            self._event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+        self._sensor = affine_sensor(t, self.sensor_config, lambda: stream(seq, "sensor"))
+        self._mag_site: tuple[int, np.ndarray] = (-1, np.zeros(3))
         self._next_packet = 0
         self._sample = np.zeros(9)
         self._sample_t = math.nan
@@ -331,9 +332,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
             raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
         action = np.clip(action.reshape(6), -1.0, 1.0)
         wrench = action * self._action_bound  # N (force), N·m (torque)
-        stumble = self._hook.disturbance(world)
         i0 = world.interval * world.substeps
-        world.step(self._combine(stumble, wrench))
+        self.run.step(self._assistance(wrench))
         self._elapsed_steps += 1
         i1 = world.interval * world.substeps
         terminated = world.done
@@ -359,7 +359,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
             **terms, "t": world.time, "key": self.key.to_dict(),
             "truth": {"quat_ws": quat[0], "gyr": gyr[0], "acc": acc[0], "pos_w": pos[0]},
             "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
-            "event": self._event(world.time - world.control_dt),
+            "event": self._event(world.interval - 1),
             "orientation_departure_rad": d_theta, "velocity_departure_rad_s": d_omega,
             "unsafe_orientation": unsafe_o, "unsafe_velocity": unsafe_v, "unsafe": unsafe,
             "new_samples": new, "sample_t": self._sample_t,
@@ -377,17 +377,17 @@ class BedroomToWashroomEnv(gymnasium.Env):
     # -- pieces ----------------------------------------------------------------------------
 
     @staticmethod
-    def _combine(stumble: Disturbance | None, wrench: np.ndarray) -> Disturbance | None:
+    def _assistance(wrench: np.ndarray) -> Disturbance | None:
+        """The action as what else acts in the interval (``sim.trial.combine_disturbances`` adds
+        it to any stumble's); ``None`` for no assistance: exactly the unassisted trial."""
         if not wrench.any():
-            return stumble  # exactly the unassisted trial's disturbance
-        base = stumble or Disturbance.zero()
-        return dataclasses.replace(base, wrench_w=base.wrench_w + wrench)
+            return None
+        zero = Disturbance.zero()
+        return dataclasses.replace(zero, wrench_w=wrench)
 
-    def _event(self, t: float) -> str:
-        for p in self.perturbations:
-            if p.onset_s <= t < p.onset_s + p.duration_s:
-                return p.kind
-        return "none"
+    def _event(self, interval: int) -> str:
+        k = int(self._event_index[interval])
+        return "none" if k < 0 else self.perturbations[k].kind
 
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
@@ -400,10 +400,11 @@ class BedroomToWashroomEnv(gymnasium.Env):
             ready = s.truth_index[j] < n_simulated and s.mag_truth_index[j] < n_simulated
             if not ready or (s.t_receive[j] > now and not flush):
                 break
-            quat, gyr, acc, pos = self.world.truth_rows(np.array([s.truth_index[j],
-                                                                  s.mag_truth_index[j]]))
-            mag_site = site_field(s.config, quat[1], pos[1])[0]
-            a, g, m = s.sample(j, acc[0], gyr[0], mag_site)
+            h = int(s.mag_truth_index[j])
+            quat, gyr, acc, pos = self.world.truth_rows(np.array([s.truth_index[j], h]))
+            if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
+                self._mag_site = (h, site_field(s.config, quat[1], pos[1])[0])
+            a, g, m = s.sample(j, acc[0], gyr[0], self._mag_site[1])
             self._sample = np.concatenate([a, g, m])
             self._sample_t = float(s.t_receive[j])
             if self._psm is not None:
@@ -413,13 +414,14 @@ class BedroomToWashroomEnv(gymnasium.Env):
         return new
 
     def _departures(self, index: np.ndarray) -> tuple[float, float]:
-        quat, gyr, acc, pos = self.world.truth_rows(index)
-        t = self._twin.t[index]
-        live = ImuTruth(t=t, quat_ws=quat, gyr=gyr, acc=acc, pos_w=pos)
-        twin = ImuTruth(t=t, quat_ws=self._twin.quat_ws[index], gyr=self._twin.gyr[index],
-                        acc=self._twin.acc[index], pos_w=self._twin.pos_w[index])
-        return (float(orientation_departure(live.quat_ws, twin.quat_ws).max()),
-                float(velocity_departure(live, twin).max()))
+        """Max over the truth samples ``index`` of the trunk's departure from its twin (rad,
+        rad/s): exactly 0 before the branch, where the run is its twin."""
+        if self.run.branch is None:
+            return 0.0, 0.0
+        quat, gyr, _, _ = self.world.truth_rows(index)
+        twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
+        return (float(orientation_departure(quat, twin_quat).max()),
+                float(angular_velocity_departure(quat, gyr, twin_quat, twin_gyr).max()))
 
     def _diverged(self) -> bool:
         d = self.world.data
@@ -431,14 +433,17 @@ class BedroomToWashroomEnv(gymnasium.Env):
         return bool(diverged)
 
     def _episode_labels(self) -> dict:
-        truth = self.world.truth()
-        twin = ImuTruth(t=self._twin.t[:len(truth)], quat_ws=self._twin.quat_ws[:len(truth)],
-                        gyr=self._twin.gyr[:len(truth)], acc=self._twin.acc[:len(truth)],
-                        pos_w=self._twin.pos_w[:len(truth)])
-        labels = twin_labels(truth, twin, self.perturbations, self.config.labels)
+        labels = self.trial().labels
         return {"unsafe_fraction": float(labels.unsafe.mean()),
                 "unsafe_orientation_fraction": float(labels.unsafe_orientation.mean()),
                 "unsafe_velocity_fraction": float(labels.unsafe_velocity.mean())}
+
+    def trial(self):
+        """The episode so far as ``sim.trial.SimulatedTrial`` (``TrialRun.finish``): its truth,
+        twin, labels; with zero actions, bit for bit ``simulate_trial`` of its key."""
+        if self.run is None or self.run.interval < 1:
+            raise RuntimeError("call reset() and step() before trial()")
+        return self.run.finish()
 
     def _observation(self) -> np.ndarray:
         obs = self._sample

@@ -25,7 +25,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sim.truth import ImuTruth
 
@@ -79,17 +78,37 @@ def no_labels(n: int) -> TrialLabels:
 
 
 def orientation_departure(quat_a: np.ndarray, quat_b: np.ndarray) -> np.ndarray:
-    """(N,) rad, angle of the rotation between two (N, 4) orientation tracks (w, x, y, z)."""
-    a = Rotation.from_quat(quat_a, scalar_first=True)
-    b = Rotation.from_quat(quat_b, scalar_first=True)
-    return (b.inv() * a).magnitude()
+    """(N,) rad, angle of the rotation between two (N, 4) orientation tracks (w, x, y, z):
+    ``2 atan2(|v|, |w|)`` of the relative rotation ``conj(b) a = (w, v)`` (in [0, pi]; the scale
+    of the quaternions cancels, so they need not be normalised)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(quat_a, dtype=float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(quat_b, dtype=float), -1, 0)
+    w = bw * aw + bx * ax + by * ay + bz * az
+    x = bw * ax - bx * aw - by * az + bz * ay
+    y = bw * ay + bx * az - by * aw - bz * ax
+    z = bw * az - bx * ay + by * ax - bz * aw
+    return 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), np.abs(w))
+
+
+def _to_world(quat_ws: np.ndarray, v_s: np.ndarray) -> np.ndarray:
+    """(N, 3) vectors ``v_s`` (sensor frame) rotated to the world by unit quaternions (w, x, y, z):
+    ``v + 2 w (u x v) + 2 u x (u x v)``, ``u`` the vector part."""
+    q = np.asarray(quat_ws, dtype=float)
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v_s)
+    return v_s + w * t + np.cross(u, t)
+
+
+def angular_velocity_departure(quat_a: np.ndarray, gyr_a: np.ndarray, quat_b: np.ndarray,
+                               gyr_b: np.ndarray) -> np.ndarray:
+    """(N,) rad/s, norm of the difference of two world-frame angular velocities, each given as
+    its sensor-frame rate (N, 3) rad/s and the sensor's orientation (N, 4) (w, x, y, z)."""
+    return np.linalg.norm(_to_world(quat_a, gyr_a) - _to_world(quat_b, gyr_b), axis=-1)
 
 
 def velocity_departure(truth: ImuTruth, twin: ImuTruth) -> np.ndarray:
     """(N,) rad/s, norm of the difference of the two world-frame angular velocities."""
-    w_a = Rotation.from_quat(truth.quat_ws, scalar_first=True).apply(truth.gyr)
-    w_b = Rotation.from_quat(twin.quat_ws, scalar_first=True).apply(twin.gyr)
-    return np.linalg.norm(w_a - w_b, axis=1)
+    return angular_velocity_departure(truth.quat_ws, truth.gyr, twin.quat_ws, twin.gyr)
 
 
 def _extend_to_onsets(mask: np.ndarray, t: np.ndarray, windows: Sequence[tuple[float, float]]
