@@ -339,7 +339,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         terminated = world.done
         new = self._deliver(i1, flush=terminated)
         d_theta, d_omega = self._departures(np.arange(i0, i1))
-        lab = self.config.labels
+        lab = self.config.simulation.labels
         unsafe_o = bool(d_theta > lab.orientation_departure_rad)
         unsafe_v = bool(d_omega > lab.velocity_departure_rad_s)
         unsafe = unsafe_o or unsafe_v

@@ -284,7 +284,9 @@ class TrialRun:
                 self.step()
 
     def twin_world(self) -> World | None:
-        """The twin's world, advanced to the run's interval (``None`` before the branch)."""
+        """The twin's world, advanced at least to the run's interval (it may be ahead: the twin
+        is simulated in blocks; ``None`` before the branch). Its warnings count as far as it
+        was simulated."""
         return self._twin_until(self.world.interval)
 
     def _twin_until(self, interval: int) -> World | None:
@@ -318,9 +320,9 @@ class TrialRun:
         twin_truth: ImuTruth | None = None
         warnings = world.warnings()
         surfaces = world.max_penetration_m
-        if twin is not None:
-            twin_truth = twin.truth()
-            surfaces = np.maximum(surfaces, twin.max_penetration_m)
+        if twin is not None:  # (it may have been simulated ahead of the run)
+            twin_truth = twin.truth(intervals=world.interval)
+            surfaces = np.maximum(surfaces, twin.penetration_m(world.interval))
             for name, count in twin.warnings().items():
                 warnings[name] = max(warnings.get(name, 0), count)
         elif key.perturb:

@@ -483,7 +483,13 @@ class World:
     def max_penetration_m(self) -> np.ndarray:
         """(len(SUPPORT_SURFACES),) m, the deepest contact penetration per support surface at the
         end of the control intervals simulated so far (0 where there was none)."""
-        ends = self._sensordata[self.substeps - 1:self.interval * self.substeps:self.substeps]
+        return self.penetration_m()
+
+    def penetration_m(self, intervals: int | None = None) -> np.ndarray:
+        """:attr:`max_penetration_m` over the first ``intervals`` control intervals (default:
+        all simulated so far)."""
+        k = self._intervals(intervals)
+        ends = self._sensordata[self.substeps - 1:k * self.substeps:self.substeps]
         if not ends.shape[0]:
             return np.zeros(len(N.SUPPORT_SURFACES))
         deepest = -ends[:, self._probes].min(axis=0)
@@ -592,9 +598,18 @@ class World:
 
     # -- read-out --------------------------------------------------------------------------
 
-    def truth(self, site: str = "chest") -> ImuTruth:
-        """The IMU ``site``'s truth for the samples simulated so far (physics rate)."""
-        n = self.interval * self.substeps
+    def _intervals(self, intervals: int | None) -> int:
+        if intervals is None:
+            return self.interval
+        if not 0 <= intervals <= self.interval:
+            raise ValueError(f"intervals must be in [0, {self.interval}] (simulated so far); "
+                             f"got {intervals!r}")
+        return int(intervals)
+
+    def truth(self, site: str = "chest", *, intervals: int | None = None) -> ImuTruth:
+        """The IMU ``site``'s truth (physics rate) of the first ``intervals`` control intervals
+        (default: all simulated so far)."""
+        n = self._intervals(intervals) * self.substeps
         sd = self._sensordata[:n]
         s = self._sensors if site == "chest" else SensorLayout.of(self.model, site)
         return ImuTruth(

@@ -1,0 +1,97 @@
+"""The Gymnasium env runs the trial code of ``sim.trial`` (``TrialRun``): an episode with zero
+actions *is* ``simulate_trial`` of its key and simulation config, bit for bit (truth, twin, labels,
+contacts), including a non-default motion config; an assisted episode departs from its twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.env import BedroomToWashroomEnv
+from sim.motions import MotionConfig
+from sim.trial import SimulationConfig, simulate_trial
+
+TRUTH_FIELDS = ("t", "quat_ws", "gyr", "acc", "pos_w")
+LABEL_FIELDS = ("unsafe_orientation", "unsafe_velocity", "orientation_departure_rad",
+                "velocity_departure_rad_s")
+
+
+def episode(env: BedroomToWashroomEnv, seed: int, action: np.ndarray | None = None) -> list[dict]:
+    env.reset(seed=seed)
+    a = np.zeros(6) if action is None else action
+    infos = []
+    while True:
+        _, _, terminated, truncated, info = env.step(a)
+        infos.append(info)
+        if terminated or truncated:
+            return infos
+
+
+def assert_same_trial(got, want) -> None:
+    for name in TRUTH_FIELDS:
+        np.testing.assert_array_equal(getattr(got.truth, name), getattr(want.truth, name))
+    assert (got.twin_truth is None) == (want.twin_truth is None)
+    if want.twin_truth is not None:
+        for name in TRUTH_FIELDS:
+            np.testing.assert_array_equal(getattr(got.twin_truth, name),
+                                          getattr(want.twin_truth, name))
+    for name in LABEL_FIELDS:
+        np.testing.assert_array_equal(getattr(got.labels, name), getattr(want.labels, name))
+    np.testing.assert_array_equal(got.qpos, want.qpos)
+    np.testing.assert_array_equal(got.segment_index, want.segment_index)
+    np.testing.assert_array_equal(got.event_index, want.event_index)
+    assert got.perturbations == want.perturbations
+    assert got.max_penetration_m == want.max_penetration_m
+    assert got.warnings == want.warnings
+
+
+@pytest.mark.parametrize("perturb", [True, False], ids=["perturbed", "clean"])
+def test_zero_action_episode_is_simulate_trial_bit_for_bit(perturb):
+    env = BedroomToWashroomEnv(speed="fast", perturb=perturb, psm_risk_cost_weight=0.0)
+    infos = episode(env, seed=3)
+    got = env.trial()
+    want = simulate_trial(env.key, env.config.simulation)
+    assert len(infos) == len(want.qpos) - 1  # one step per control interval, to the script's end
+    assert_same_trial(got, want)
+    if perturb:  # the live reward term saw the stumble's departure, the labels too
+        assert want.labels.unsafe.any()
+        assert any(i["unsafe"] for i in infos)
+        assert infos[-1]["episode_labels"]["unsafe_fraction"] == pytest.approx(
+            float(want.labels.unsafe.mean()))
+    else:
+        assert not any(i["unsafe"] for i in infos)
+    env.close()
+
+
+def test_the_env_honours_the_simulation_config():
+    """A motion config of its own (no duration jitter) changes the episode; it is still exactly
+    simulate_trial under that config."""
+    config = SimulationConfig(motion=MotionConfig(duration_jitter=0.0, walk_speed_m_s=0.6))
+    env = BedroomToWashroomEnv(speed="fast", perturb=True, psm_risk_cost_weight=0.0,
+                               simulation=config)
+    infos = episode(env, seed=5)
+    got = env.trial()
+    assert_same_trial(got, simulate_trial(env.key, config))
+    default = simulate_trial(env.key)
+    assert len(infos) != len(default.qpos) - 1  # another script: another length
+    env.close()
+    with pytest.raises(ValueError, match="simulation must be a sim.trial.SimulationConfig"):
+        BedroomToWashroomEnv(simulation=MotionConfig())
+
+
+def test_an_assisted_episode_departs_from_its_twin_which_is_the_unassisted_trial():
+    """Pushing from the first step branches the twin off at t = 0: the twin is simulate_trial's
+    unperturbed trial, the episode's truth is not."""
+    env = BedroomToWashroomEnv(speed="fast", perturb=False, psm_risk_cost_weight=0.0,
+                               max_force_n=1000.0, max_torque_nm=200.0)
+    env.reset(seed=1)
+    for _ in range(300):
+        env.step(np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]))
+    got = env.trial()
+    clean = simulate_trial(env.key)
+    assert env.run.branch == 0
+    n = len(got.truth)
+    np.testing.assert_array_equal(got.twin_truth.gyr, clean.truth.gyr[:n])
+    assert not np.array_equal(got.truth.gyr, clean.truth.gyr[:n])
+    assert got.labels.unsafe.any()
+    env.close()
