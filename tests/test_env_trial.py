@@ -75,7 +75,7 @@ def test_the_env_honours_the_simulation_config():
     default = simulate_trial(env.key)
     assert len(infos) != len(default.qpos) - 1  # another script: another length
     env.close()
-    with pytest.raises(ValueError, match="simulation must be a sim.trial.SimulationConfig"):
+    with pytest.raises(ValueError, match=r"simulation must be a sim\.trial\.SimulationConfig"):
         BedroomToWashroomEnv(simulation=MotionConfig())
 
 
