@@ -18,6 +18,7 @@ A perturbed trial is simulated twice from the same plan: once with its stumbles 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -312,45 +313,63 @@ class TrialRun:
         """The trial as simulated so far (all of it once :attr:`done`), labelled against its twin
         up to the same time: a perturbed trial, or any run in which something acted, has twin
         labels (``sim.labels.twin_labels``); an unperturbed run in which nothing acted has none."""
-        world, key, cfg = self.world, self.key, self.config
-        if world.interval < 1:
-            raise RuntimeError("TrialRun.finish needs at least one simulated interval")
-        truth = world.truth()
+        world, k = self.world, self._finished_intervals()
+        truth = world.truth(intervals=k)
         twin = self.twin_world()
         twin_truth: ImuTruth | None = None
         warnings = world.warnings()
-        surfaces = world.max_penetration_m
+        surfaces = world.penetration_m(k)
         if twin is not None:  # (it may have been simulated ahead of the run)
-            twin_truth = twin.truth(intervals=world.interval)
-            surfaces = np.maximum(surfaces, twin.penetration_m(world.interval))
+            twin_truth = twin.truth(intervals=k)
+            surfaces = np.maximum(surfaces, twin.penetration_m(k))
             for name, count in twin.warnings().items():
                 warnings[name] = max(warnings.get(name, 0), count)
-        elif key.perturb:
-            twin_truth = world.truth()  # nothing acted: the run is its own twin
+        elif self.key.perturb:
+            twin_truth = world.truth(intervals=k)  # nothing acted: the run is its own twin
+        labels = (twin_labels(truth, twin_truth, self.perturbations, self.config.labels)
+                  if twin_truth is not None else no_labels(len(truth)))
+        return self._trial(self.key, world, k, truth, self.perturbations, twin_truth, labels,
+                           warnings, surfaces)
+
+    def finish_twin(self) -> SimulatedTrial:
+        """The twin as a trial of its own: the unperturbed trial of the same seed key (what
+        ``simulate_trial`` of that key gives, bit for bit), as far as the run was simulated."""
+        k = self._finished_intervals()
+        world = self.twin_world() or self.world
+        truth = world.truth(intervals=k)
+        return self._trial(dataclasses.replace(self.key, perturb=False), world, k, truth, (),
+                           None, no_labels(len(truth)), world.warnings(), world.penetration_m(k))
+
+    def _finished_intervals(self) -> int:
+        if self.world.interval < 1:
+            raise RuntimeError("TrialRun.finish needs at least one simulated interval")
+        return self.world.interval
+
+    def _trial(self, key: TrialKey, world: World, intervals: int, truth: ImuTruth,
+               perturbations: tuple[Perturbation, ...], twin_truth: ImuTruth | None,
+               labels: TrialLabels, warnings: dict[str, int], surfaces: np.ndarray
+               ) -> SimulatedTrial:
         n = len(truth)
-        segment_index = self.plan.segment_index(truth.t)
         event_index = np.full(n, NO_EVENT, dtype=np.int64)
-        for k, p in enumerate(self.perturbations):
+        for k, p in enumerate(perturbations):
             event_index[(truth.t >= p.onset_s) & (truth.t < p.onset_s + p.duration_s)] = k
-        labels = (twin_labels(truth, twin_truth, self.perturbations, cfg.labels)
-                  if twin_truth is not None else no_labels(n))
         return SimulatedTrial(
             key=key,
             participant=self.participant,
             truth=truth,
             twin_truth=twin_truth,
             segments=self.plan.segments,
-            segment_index=np.asarray(segment_index, dtype=np.int64),
-            perturbations=self.perturbations,
+            segment_index=np.asarray(self.plan.segment_index(truth.t), dtype=np.int64),
+            perturbations=perturbations,
             event_index=event_index,
             labels=labels,
-            qpos=world.qpos(),
+            qpos=world.qpos(intervals=intervals),
             control_dt=world.control_dt,
             model_hash=model_hash(self.participant, self.sites),
             warnings=warnings,
             max_penetration_m={s: float(v) for s, v in zip(N.SUPPORT_SURFACES, surfaces,
                                                              strict=True)},
-            site_truths={site: truth if site == "chest" else world.truth(site)
+            site_truths={site: truth if site == "chest" else world.truth(site, intervals=intervals)
                          for site in self.sites},
         )
 
@@ -371,3 +390,15 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None, *,
     run = TrialRun(key, config, sites=sites)
     run.run()
     return run.finish()
+
+
+def simulate_pair(key: TrialKey, config: SimulationConfig | None = None, *,
+                  sites=("chest",)) -> tuple[SimulatedTrial, SimulatedTrial]:
+    """``(simulate_trial(clean key), simulate_trial(perturbed key))`` of ``key``'s seed key from one
+    simulation: the perturbed trial's twin *is* the clean trial (same seed key, same plan, nothing
+    acting), so it is kept as that trial (:meth:`TrialRun.finish_twin`) instead of being
+    simulated again. Both are bit-identical to their ``simulate_trial``."""
+    run = TrialRun(dataclasses.replace(key, perturb=True), config, sites=sites)
+    run.run()
+    perturbed = run.finish()
+    return run.finish_twin(), perturbed

@@ -631,10 +631,10 @@ class World:
         sd, s = self._sensordata[index], self._sensors
         return sd[..., s.quat], sd[..., s.gyr], sd[..., s.acc], sd[..., s.pos]
 
-    def qpos(self) -> np.ndarray:
+    def qpos(self, *, intervals: int | None = None) -> np.ndarray:
         """(intervals + 1, nq) generalised positions at the control-interval boundaries (for
-        rendering): row ``k`` is the state at ``t = k * control_dt``."""
-        return self._qpos[: self.interval + 1].copy()
+        rendering): row ``k`` is the state at ``t = k * control_dt`` (default: all simulated)."""
+        return self._qpos[: self._intervals(intervals) + 1].copy()
 
     def magnetic_field_s(self) -> np.ndarray:
         """(n, 3) µT, the uniform field ``opt.magnetic`` in the sensor frame (MuJoCo's
