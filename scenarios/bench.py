@@ -223,7 +223,7 @@ def cold_and_warm_seconds() -> tuple[float, float]:
 
 
 BENCH_STAGES: tuple[str, ...] = ("warm-up", "raw mj_step", "simulation", "sensor", "psm",
-                                  "end to end", "small benchmark", "memory", "cold start")
+                                  "end to end", "small benchmark", "memory", "cold start", "env")
 """What the progress bar names, in order."""
 
 
@@ -318,6 +318,8 @@ def _main(argv: list[str] | None = None) -> int:
         peak4 = streaming_peak_bytes(psm, long_frame)
         stage("cold start")
         cold = cold_and_warm_seconds() if args.cold else None
+        stage("env")
+        envs = env_rates(args.participant, args.speed)
 
     rows = [
         ("raw mj_step, C loop (controls held)", f"{c_loop.rate:,.0f} steps/s", ""),
@@ -356,6 +358,12 @@ def _main(argv: list[str] | None = None) -> int:
         rows.append(("cold start: first scenarios.run --speed fast --perturb",
                      f"{cold[0]:.1f} s", f"warm {cold[1]:.1f} s: {cold[0] - cold[1]:+.1f} s "
                      "(empty numba cache; target <= +5 s)"))
+    interval_s = t_sim / (len(trial.qpos) - 1)  # one 10 ms control interval of simulate_trial
+    for name, r in envs.items():
+        rows.append((name, f"{r.rate:,.0f} steps/s",
+                     f"{r.steps} steps; a step {r.step_s / r.steps / interval_s:.1f}x a control "
+                     f"interval of simulate_trial; reset {1e3 * r.reset_s:.0f} ms (targets "
+                     f"10,000 / 5,000 steps/s, 50 ms)"))
     w = max(len(r[0]) for r in rows)
     v = max(len(r[1]) for r in rows)
     for name, value, note in rows:
@@ -363,6 +371,60 @@ def _main(argv: list[str] | None = None) -> int:
     print("  (tracemalloc counts Python allocations only; the 4x recording itself is held "
           "outside the measured interval)")
     return 0
+
+
+# -- the Gymnasium env (sim.env): step rate and reset time ------------------------------------
+
+ENV_CASES: tuple[tuple[str, dict, bool], ...] = (
+    ("env, PSM off, zero action", {"psm_risk_cost_weight": 0.0}, False),
+    ("env, PSM on (include_psm), zero action", {"include_psm": True}, False),
+    ("env, PSM off, random action", {"psm_risk_cost_weight": 0.0}, True),
+)
+"""(row name, ``sim.env`` keywords, random actions) of :func:`env_rates`; perturbed, as the
+env's default. Zero actions run as the testbed trial (its twin forked at the stumble); random
+actions (uniform in [-0.2, 0.2], the policy's own generator) fork the twin at t = 0."""
+
+
+@dataclass(frozen=True)
+class EnvRate:
+    """One env configuration: ``steps`` in ``step_s`` and the ``reset_s`` before them, CPU s."""
+
+    steps: int
+    step_s: float
+    reset_s: float
+
+    @property
+    def rate(self) -> float:
+        return self.steps / self.step_s
+
+
+def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRate]:
+    """Steps/s over one whole episode and the reset's time of each of :data:`ENV_CASES`, in CPU
+    time of the calling thread (``time.thread_time``: one core's work, even on a busy machine);
+    a warm-up episode first (numba, the model)."""
+    from sim.env import BedroomToWashroomEnv
+
+    out = {}
+    for name, kwargs, random_actions in ENV_CASES:
+        env = BedroomToWashroomEnv(speed=speed, participant=participant, **kwargs)
+        env.reset(seed=seed)
+        env.step(np.zeros(6))
+        rng = np.random.default_rng(seed)
+        gc.collect()
+        t0 = time.thread_time()
+        env.reset(seed=seed + 1)
+        t_reset = time.thread_time() - t0
+        actions = (0.2 * rng.uniform(-1.0, 1.0, size=(env.run.n_intervals, 6)) if random_actions
+                   else np.zeros((env.run.n_intervals, 6)))
+        steps, t0 = 0, time.thread_time()
+        while True:
+            _, _, terminated, truncated, _ = env.step(actions[steps])
+            steps += 1
+            if terminated or truncated:
+                break
+        out[name] = EnvRate(steps, time.thread_time() - t0, t_reset)
+        env.close()
+    return out
 
 
 if __name__ == "__main__":

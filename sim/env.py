@@ -121,6 +121,9 @@ MAX_EPISODE_STEPS = 8000
 """Registered ``TimeLimit`` (10 ms steps: 80 s), above the longest script (``docs/env.md``)."""
 SAMPLE_FIELDS: tuple[str, ...] = tuple(f"{g}_{a}" for g in ("acc", "gyr", "mag") for a in "xyz")
 PSM_FIELDS: tuple[str, ...] = ("E_theta", "E_omega", "level_theta", "level_omega")
+_BADQACC, _BADQVEL, _BADQPOS = (int(mujoco.mjtWarning.mjWARN_BADQACC),
+                                int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                                int(mujoco.mjtWarning.mjWARN_BADQPOS))
 TWIN_AHEAD_INTERVALS = 100
 """After the branch the twin is simulated ahead of the episode in blocks of this many control
 intervals (1 s), one call into MuJoCo each (``sim.trial.TrialRun.twin_rows``)."""
@@ -315,7 +318,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._unsafe_steps = 0
         self._bad_warnings = 0
         self._elapsed_steps = 0
-        info = {"t": 0.0, "key": self.key.to_dict(), "new_samples": 0, "sample_t": math.nan,
+        self._key_dict = self.key.to_dict()
+        info = {"t": 0.0, "key": dict(self._key_dict), "new_samples": 0, "sample_t": math.nan,
                 "perturbations": [p.to_dict() for p in self.perturbations]}
         return self._observation(), info
 
@@ -328,7 +332,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((6,), (1, 6)):
             raise ValueError(f"action must have 6 components; got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
         action = np.clip(action.reshape(6), -1.0, 1.0)
         wrench = action * self._action_bound  # N (force), N·m (torque)
@@ -356,7 +360,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         truncated = self._diverged()
         quat, gyr, acc, pos = world.truth_rows(np.array([i1 - 1]))
         info: dict[str, Any] = {
-            **terms, "t": world.time, "key": self.key.to_dict(),
+            **terms, "t": world.time, "key": dict(self._key_dict),
             "truth": {"quat_ws": quat[0], "gyr": gyr[0], "acc": acc[0], "pos_w": pos[0]},
             "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
             "event": self._event(world.interval - 1),
@@ -404,11 +408,11 @@ class BedroomToWashroomEnv(gymnasium.Env):
             quat, gyr, acc, pos = self.world.truth_rows(np.array([s.truth_index[j], h]))
             if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
                 self._mag_site = (h, site_field(s.config, quat[1], pos[1])[0])
-            a, g, m = s.sample(j, acc[0], gyr[0], self._mag_site[1])
-            self._sample = np.concatenate([a, g, m])
+            self._sample = row = s.sample_row(j, acc[0], gyr[0], self._mag_site[1])
             self._sample_t = float(s.t_receive[j])
             if self._psm is not None:
-                self._estimate = self._psm.step(Sample(self._sample_t, a, g, m))
+                self._estimate = self._psm.step(Sample(self._sample_t, row[0:3], row[3:6],
+                                                       row[6:9]))
             self._next_packet += 1
             new += 1
         return new
@@ -425,10 +429,9 @@ class BedroomToWashroomEnv(gymnasium.Env):
 
     def _diverged(self) -> bool:
         d = self.world.data
-        bad = sum(int(d.warning[w].number) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
-                                                     mujoco.mjtWarning.mjWARN_BADQVEL,
-                                                     mujoco.mjtWarning.mjWARN_BADQPOS))
-        diverged = bad > self._bad_warnings or not np.all(np.isfinite(d.qpos))
+        w = d.warning
+        bad = (int(w[_BADQACC].number) + int(w[_BADQVEL].number) + int(w[_BADQPOS].number))
+        diverged = bad > self._bad_warnings or not np.isfinite(d.qpos).all()
         self._bad_warnings = bad
         return bool(diverged)
 

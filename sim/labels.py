@@ -81,8 +81,10 @@ def orientation_departure(quat_a: np.ndarray, quat_b: np.ndarray) -> np.ndarray:
     """(N,) rad, angle of the rotation between two (N, 4) orientation tracks (w, x, y, z):
     ``2 atan2(|v|, |w|)`` of the relative rotation ``conj(b) a = (w, v)`` (in [0, pi]; the scale
     of the quaternions cancels, so they need not be normalised)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(quat_a, dtype=float), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(quat_b, dtype=float), -1, 0)
+    a = np.asarray(quat_a, dtype=float)
+    b = np.asarray(quat_b, dtype=float)
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
     w = bw * aw + bx * ax + by * ay + bz * az
     x = bw * ax - bx * aw - by * az + bz * ay
     y = bw * ay + bx * az - by * aw - bz * ax
@@ -90,20 +92,32 @@ def orientation_departure(quat_a: np.ndarray, quat_b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), np.abs(w))
 
 
-def _to_world(quat_ws: np.ndarray, v_s: np.ndarray) -> np.ndarray:
-    """(N, 3) vectors ``v_s`` (sensor frame) rotated to the world by unit quaternions (w, x, y, z):
-    ``v + 2 w (u x v) + 2 u x (u x v)``, ``u`` the vector part."""
+def _cross(ux, uy, uz, vx, vy, vz):
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+
+def _to_world(quat_ws: np.ndarray, v_s: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The components (x, y, z), each (N,), of the (N, 3) vectors ``v_s`` (sensor frame) rotated
+    to the world by unit quaternions (w, x, y, z): ``v + w t + u x t``, ``t = 2 u x v``, ``u`` the
+    vector part."""
     q = np.asarray(quat_ws, dtype=float)
-    w, u = q[..., :1], q[..., 1:]
-    t = 2.0 * np.cross(u, v_s)
-    return v_s + w * t + np.cross(u, t)
+    v = np.asarray(v_s, dtype=float)
+    w, ux, uy, uz = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
+    tx, ty, tz = _cross(ux, uy, uz, vx, vy, vz)
+    tx, ty, tz = 2.0 * tx, 2.0 * ty, 2.0 * tz
+    cx, cy, cz = _cross(ux, uy, uz, tx, ty, tz)
+    return vx + w * tx + cx, vy + w * ty + cy, vz + w * tz + cz
 
 
 def angular_velocity_departure(quat_a: np.ndarray, gyr_a: np.ndarray, quat_b: np.ndarray,
                                gyr_b: np.ndarray) -> np.ndarray:
     """(N,) rad/s, norm of the difference of two world-frame angular velocities, each given as
     its sensor-frame rate (N, 3) rad/s and the sensor's orientation (N, 4) (w, x, y, z)."""
-    return np.linalg.norm(_to_world(quat_a, gyr_a) - _to_world(quat_b, gyr_b), axis=-1)
+    ax, ay, az = _to_world(quat_a, gyr_a)
+    bx, by, bz = _to_world(quat_b, gyr_b)
+    dx, dy, dz = ax - bx, ay - by, az - bz
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def velocity_departure(truth: ImuTruth, twin: ImuTruth) -> np.ndarray:

@@ -33,6 +33,7 @@ Cost: seven batch simulations at reset (about 2-3 s for a 30 s trial), then O(1)
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -80,19 +81,37 @@ class AffineSensor:
         """Packet ``j``: (acc m/s², gyr rad/s, mag µT), each (3,), from the truth at
         ``truth_index[j]`` (``acc_true`` m/s², ``gyr_true`` rad/s, site frame) and the true site-
         frame field ``mag_site`` (µT) at ``mag_truth_index[j]``."""
+        row = self.sample_row(j, acc_true, gyr_true, mag_site)
+        return row[0:3], row[3:6], row[6:9]
+
+    def sample_row(self, j: int, acc_true: np.ndarray, gyr_true: np.ndarray,
+                   mag_site: np.ndarray) -> np.ndarray:
+        """Packet ``j`` as one (9,) row (acc m/s², gyr rad/s, mag µT; see :meth:`sample`): the
+        register stage (saturation, quantisation; pointwise, ``sim.bno055.stages``) applied to
+        the nine values at once with per-axis limits and LSBs, the same operation per value."""
+        row = np.concatenate([
+            self.acc_matrix[j] @ acc_true + self.acc_offset[j],
+            self.gyr_matrix[j] @ gyr_true + self.gyr_acc_matrix[j] @ acc_true
+            + self.gyr_offset[j],
+            self.mag_matrix[j] @ mag_site + self.mag_offset[j]])
+        limits, lsb = self._register_stage
+        out = self.config.output
+        if out.saturate:
+            row = stages.saturate(row, limits)
+        if out.quantise:
+            row = stages.quantise(row, lsb)
+        return row
+
+    @functools.cached_property
+    def _register_stage(self) -> tuple[np.ndarray, np.ndarray]:
+        """(9,) saturation limits and (9,) LSBs per unit of the acc, gyr, mag values."""
         cfg = self.config
         lsb = register_lsb(cfg.output)
-        acc = self.acc_matrix[j] @ acc_true + self.acc_offset[j]
-        gyr = self.gyr_matrix[j] @ gyr_true + self.gyr_acc_matrix[j] @ acc_true \
-            + self.gyr_offset[j]
-        mag = self.mag_matrix[j] @ mag_site + self.mag_offset[j]
         mcfg = cfg.magnetometer
-        acc = _registers(acc, np.full(3, cfg.accelerometer.range_g * STANDARD_GRAVITY), lsb.acc,
-                         cfg)
-        gyr = _registers(gyr, np.full(3, cfg.gyroscope.range_dps * DEG), lsb.gyr, cfg)
-        mag = _registers(mag, np.array([mcfg.range_xy_ut, mcfg.range_xy_ut, mcfg.range_z_ut]),
-                         lsb.mag, cfg)
-        return acc, gyr, mag
+        limits = np.concatenate([np.full(3, cfg.accelerometer.range_g * STANDARD_GRAVITY),
+                                 np.full(3, cfg.gyroscope.range_dps * DEG),
+                                 [mcfg.range_xy_ut, mcfg.range_xy_ut, mcfg.range_z_ut]])
+        return limits, np.repeat([lsb.acc, lsb.gyr, lsb.mag], 3).astype(float)
 
 
 def link_rate_hz(config: SensorConfig) -> float:
@@ -103,17 +122,6 @@ def link_rate_hz(config: SensorConfig) -> float:
     if link.mode == "stream":
         return float(config.clock.imu_rate_hz)
     return 2.0 / (1.0 / link.poll_rate_min_hz + 1.0 / link.poll_rate_max_hz)
-
-
-def _registers(value: np.ndarray, limits: np.ndarray, lsb: float, config: SensorConfig
-               ) -> np.ndarray:
-    # The same register stage as sim.bno055.pipeline, on one (3,) sample.
-    row = value[None, :]
-    if config.output.saturate:
-        row = stages.saturate(row, limits)
-    if config.output.quantise:
-        row = stages.quantise(row, lsb)
-    return row[0]
 
 
 def site_field(config: SensorConfig, quat_ws: np.ndarray, pos_w: np.ndarray) -> np.ndarray:
