@@ -306,6 +306,9 @@ class BedroomToWashroomEnv(gymnasium.Env):
         for k, p in enumerate(self.perturbations):
             self._event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
         self._sensor = affine_sensor(t, self.sensor_config, lambda: stream(seq, "sensor"))
+        self._packets = list(zip(self._sensor.truth_index.tolist(),
+                                 self._sensor.mag_truth_index.tolist(),
+                                 self._sensor.t_receive.tolist(), strict=True))
         self._mag_site: tuple[int, np.ndarray] = (-1, np.zeros(3))
         self._next_packet = 0
         self._sample = np.zeros(9)
@@ -342,7 +345,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         i1 = world.interval * world.substeps
         terminated = world.done
         new = self._deliver(i1, flush=terminated)
-        d_theta, d_omega = self._departures(np.arange(i0, i1))
+        d_theta, d_omega = self._departures(i0, i1)
         lab = self.config.simulation.labels
         unsafe_o = bool(d_theta > lab.orientation_departure_rad)
         unsafe_v = bool(d_omega > lab.velocity_departure_rad_s)
@@ -355,13 +358,15 @@ class BedroomToWashroomEnv(gymnasium.Env):
                        LEVELS.index(self._estimate.level_omega)) / (len(LEVELS) - 1)
         terms = {"reward_unsafe": 0.0 - rw.unsafe_cost_weight * float(unsafe),  # 0.0, not -0.0
                  "reward_psm_risk": 0.0 - rw.psm_risk_cost_weight * risk,
-                 "reward_ctrl": 0.0 - rw.ctrl_cost_weight * float(np.mean(action ** 2))}
+                 "reward_ctrl": 0.0 - (rw.ctrl_cost_weight * float(np.mean(action ** 2))
+                                       if rw.ctrl_cost_weight else 0.0)}
         reward = sum(terms.values())
         truncated = self._diverged()
-        quat, gyr, acc, pos = world.truth_rows(np.array([i1 - 1]))
+        quat, gyr, acc, pos = world.truth_at(i1 - 1)
         info: dict[str, Any] = {
             **terms, "t": world.time, "key": dict(self._key_dict),
-            "truth": {"quat_ws": quat[0], "gyr": gyr[0], "acc": acc[0], "pos_w": pos[0]},
+            "truth": {"quat_ws": quat.copy(), "gyr": gyr.copy(), "acc": acc.copy(),
+                      "pos_w": pos.copy()},
             "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
             "event": self._event(world.interval - 1),
             "orientation_departure_rad": d_theta, "velocity_departure_rad_s": d_omega,
@@ -396,20 +401,20 @@ class BedroomToWashroomEnv(gymnasium.Env):
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
         the PSM; returns how many arrived."""
-        s = self._sensor
-        now = self.world.time
+        s, packets, world = self._sensor, self._packets, self.world
+        now = world.time
         new = 0
-        while self._next_packet < len(s):
+        while self._next_packet < len(packets):
             j = self._next_packet
-            ready = s.truth_index[j] < n_simulated and s.mag_truth_index[j] < n_simulated
-            if not ready or (s.t_receive[j] > now and not flush):
+            i, h, t_receive = packets[j]
+            if i >= n_simulated or h >= n_simulated or (t_receive > now and not flush):
                 break
-            h = int(s.mag_truth_index[j])
-            quat, gyr, acc, pos = self.world.truth_rows(np.array([s.truth_index[j], h]))
             if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
-                self._mag_site = (h, site_field(s.config, quat[1], pos[1])[0])
-            self._sample = row = s.sample_row(j, acc[0], gyr[0], self._mag_site[1])
-            self._sample_t = float(s.t_receive[j])
+                quat, _, _, pos = world.truth_at(h)
+                self._mag_site = (h, site_field(s.config, quat, pos)[0])
+            _, gyr, acc, _ = world.truth_at(i)
+            self._sample = row = s.sample_row(j, acc, gyr, self._mag_site[1])
+            self._sample_t = t_receive
             if self._psm is not None:
                 self._estimate = self._psm.step(Sample(self._sample_t, row[0:3], row[3:6],
                                                        row[6:9]))
@@ -417,11 +422,12 @@ class BedroomToWashroomEnv(gymnasium.Env):
             new += 1
         return new
 
-    def _departures(self, index: np.ndarray) -> tuple[float, float]:
-        """Max over the truth samples ``index`` of the trunk's departure from its twin (rad,
-        rad/s): exactly 0 before the branch, where the run is its twin."""
+    def _departures(self, i0: int, i1: int) -> tuple[float, float]:
+        """Max over the truth samples ``i0 .. i1 - 1`` of the trunk's departure from its twin
+        (rad, rad/s): exactly 0 before the branch, where the run is its twin."""
         if self.run.branch is None:
             return 0.0, 0.0
+        index = np.arange(i0, i1)
         quat, gyr, _, _ = self.world.truth_rows(index)
         twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
         return (float(orientation_departure(quat, twin_quat).max()),

@@ -631,6 +631,15 @@ class World:
         sd, s = self._sensordata[index], self._sensors
         return sd[..., s.quat], sd[..., s.gyr], sd[..., s.acc], sd[..., s.pos]
 
+    def truth_at(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(quat_ws, gyr rad/s, acc m/s², pos_w m) of truth sample ``i`` (simulated already) as
+        views into the world's buffer, without copying: valid until the world is reset or
+        restored to before sample ``i`` (for per-step readers; :meth:`truth_rows` copies)."""
+        if not 0 <= i < self.interval * self.substeps:
+            raise IndexError(f"truth sample {i} is not simulated yet (or negative)")
+        row, s = self._sensordata[i], self._sensors
+        return row[s.quat], row[s.gyr], row[s.acc], row[s.pos]
+
     def qpos(self, *, intervals: int | None = None) -> np.ndarray:
         """(intervals + 1, nq) generalised positions at the control-interval boundaries (for
         rendering): row ``k`` is the state at ``t = k * control_dt`` (default: all simulated)."""
