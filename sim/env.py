@@ -16,9 +16,13 @@ reward's terms in ``info`` (``reward_*``), ``width`` / ``height`` / ``camera_id`
 ``camera_name``, ``rgb_array`` and ``depth_array``, a registered ``max_episode_steps``, actions in
 [-1, 1]. Everything is described with its measured step rate in ``docs/env.md``.
 
-**Episode.** One trial (``sim.trial.TrialKey``): the participant's scripted motion at the speed
-(``sim.motions.plan_motion``), the stumbles drawn for it (``sim.perturb``), stepped one 10 ms
-control interval per ``step`` (``sim.world.World``). It *terminates* when the script ends. It is
+**Episode.** One trial (``sim.trial.TrialKey``) run by the testbed's own trial code,
+``sim.trial.TrialRun`` (the one ``simulate_trial`` loops over): the participant's scripted motion
+at the speed (``sim.motions.plan_motion``, with the ``simulation`` config's motion settings), the
+stumbles drawn for it (``sim.perturb``), stepped one 10 ms control interval per ``step``
+(``TrialRun.step`` with the action as the extra disturbance). ``env.trial()`` returns the episode
+so far as a ``sim.trial.SimulatedTrial`` (with zero actions bit for bit ``simulate_trial`` of
+its key and config, ``tests/test_env_trial.py``). It *terminates* when the script ends. It is
 *truncated* if the physics breaks down (a non-finite state or a MuJoCo instability warning,
 e.g. under an absurd action), or by the registered ``TimeLimit`` of :data:`MAX_EPISODE_STEPS`
 steps (80 s; the longest script, slow, lasts 38-54 s, so it never cuts a normal episode; pass
@@ -58,7 +62,8 @@ saturate, e.g. ``ideal``).
       = - unsafe_cost_weight * unsafe - psm_risk_cost_weight * risk - ctrl_cost_weight * ctrl
 
 * ``unsafe`` (0/1): ground truth. In some physics sample of this interval the trunk departs
-  from its *twin* (the same trial without stumbles and without assistance, simulated at reset)
+  from its *twin* (the same trial without stumbles and without assistance; forked off the
+  episode at the first interval in which a stumble or an action acts, and simulated ahead in C)
   by more than the twin-label thresholds (``sim.labels.LabelConfig``: 15 deg orientation or
   1 rad/s angular velocity). This is the twin label computed live, without the labels'
   retroactive extension back to a stumble's onset.
