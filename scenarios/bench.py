@@ -358,12 +358,11 @@ def _main(argv: list[str] | None = None) -> int:
         rows.append(("cold start: first scenarios.run --speed fast --perturb",
                      f"{cold[0]:.1f} s", f"warm {cold[1]:.1f} s: {cold[0] - cold[1]:+.1f} s "
                      "(empty numba cache; target <= +5 s)"))
-    interval_s = t_sim / (len(trial.qpos) - 1)  # one 10 ms control interval of simulate_trial
     for name, r in envs.items():
         rows.append((name, f"{r.rate:,.0f} steps/s",
-                     f"{r.steps} steps; a step {r.step_s / r.steps / interval_s:.1f}x a control "
-                     f"interval of simulate_trial; reset {1e3 * r.reset_s:.0f} ms (targets "
-                     f"10,000 / 5,000 steps/s, 50 ms)"))
+                     f"{r.steps} steps, CPU time; a step {r.step_s / r.steps / r.interval_s:.1f}x"
+                     f" a control interval of simulate_trial (perturbed, with its twin); reset "
+                     f"{1e3 * r.reset_s:.0f} ms (targets 10,000 / 5,000 steps/s, 50 ms)"))
     w = max(len(r[0]) for r in rows)
     v = max(len(r[1]) for r in rows)
     for name, value, note in rows:
@@ -387,11 +386,13 @@ actions (uniform in [-0.2, 0.2], the policy's own generator) fork the twin at t 
 
 @dataclass(frozen=True)
 class EnvRate:
-    """One env configuration: ``steps`` in ``step_s`` and the ``reset_s`` before them, CPU s."""
+    """One env configuration: ``steps`` in ``step_s`` and the ``reset_s`` before them, and one
+    control interval of ``simulate_trial`` of the same trial (``interval_s``), CPU s."""
 
     steps: int
     step_s: float
     reset_s: float
+    interval_s: float
 
     @property
     def rate(self) -> float:
@@ -401,9 +402,18 @@ class EnvRate:
 def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRate]:
     """Steps/s over one whole episode and the reset's time of each of :data:`ENV_CASES`, in CPU
     time of the calling thread (``time.thread_time``: one core's work, even on a busy machine);
-    a warm-up episode first (numba, the model)."""
+    a warm-up episode first (numba, the model). Beside them, the CPU time of one control interval
+    of ``simulate_trial`` of the same (perturbed) trial, best of 3."""
     from sim.env import BedroomToWashroomEnv
 
+    key = TrialKey(participant=participant, speed=speed, seed=seed + 1, trial=0, perturb=True)
+    best = float("inf")
+    for _ in range(3):
+        gc.collect()
+        t0 = time.thread_time()
+        trial = simulate_trial(key)
+        best = min(best, time.thread_time() - t0)
+    interval_s = best / (len(trial.qpos) - 1)
     out = {}
     for name, kwargs, random_actions in ENV_CASES:
         env = BedroomToWashroomEnv(speed=speed, participant=participant, **kwargs)
@@ -422,7 +432,7 @@ def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRa
             steps += 1
             if terminated or truncated:
                 break
-        out[name] = EnvRate(steps, time.thread_time() - t0, t_reset)
+        out[name] = EnvRate(steps, time.thread_time() - t0, t_reset, interval_s)
         env.close()
     return out
 
