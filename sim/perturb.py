@@ -659,10 +659,18 @@ class PerturbationHook:
         self.body_mass_kg = body_mass_kg(model)
         n = round(plan.duration_s / control_dt) + 1
         boundaries = np.arange(n + 1) * control_dt
-        force_mid, _, _, _ = disturbance_arrays(perturbations, plan, self.body_mass_kg,
-                                                boundaries[:-1] + 0.5 * control_dt)
-        _, shift, rotvec, offset = disturbance_arrays(perturbations, plan, self.body_mass_kg,
-                                                      boundaries)
+        # Before the first onset every stumble's effect is exactly zero (each is a function of
+        # the time since its onset that is 0 before it), so the arrays are computed from two
+        # intervals before it on and are zeros before.
+        first = min((p.onset_s for p in perturbations), default=boundaries[-1])
+        k0 = min(n, max(0, int(np.floor(first / control_dt)) - 2))
+        force_mid = np.zeros((n, 3))
+        shift, rotvec = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+        offset = np.zeros((n + 1, plan.ctrl.shape[1]))
+        force_mid[k0:], _, _, _ = disturbance_arrays(perturbations, plan, self.body_mass_kg,
+                                                     boundaries[k0:-1] + 0.5 * control_dt)
+        _, shift[k0:], rotvec[k0:], offset[k0:] = disturbance_arrays(
+            perturbations, plan, self.body_mass_kg, boundaries[k0:])
         self._force = force_mid
         self._shift, self._rotvec, self._offset = shift, rotvec, offset
         base = model.geom_friction[[model.geom(g).id for g in N.FOOT_GEOMS], 0]
