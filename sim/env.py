@@ -16,9 +16,13 @@ reward's terms in ``info`` (``reward_*``), ``width`` / ``height`` / ``camera_id`
 ``camera_name``, ``rgb_array`` and ``depth_array``, a registered ``max_episode_steps``, actions in
 [-1, 1]. Everything is described with its measured step rate in ``docs/env.md``.
 
-**Episode.** One trial (``sim.trial.TrialKey``): the participant's scripted motion at the speed
-(``sim.motions.plan_motion``), the stumbles drawn for it (``sim.perturb``), stepped one 10 ms
-control interval per ``step`` (``sim.world.World``). It *terminates* when the script ends. It is
+**Episode.** One trial (``sim.trial.TrialKey``) run by the testbed's own trial code,
+``sim.trial.TrialRun`` (the one ``simulate_trial`` loops over): the participant's scripted motion
+at the speed (``sim.motions.plan_motion``, with the ``simulation`` config's motion settings), the
+stumbles drawn for it (``sim.perturb``), stepped one 10 ms control interval per ``step``
+(``TrialRun.step`` with the action as the extra disturbance). ``env.trial()`` returns the episode
+so far as a ``sim.trial.SimulatedTrial`` (with zero actions bit for bit ``simulate_trial`` of
+its key and config, ``tests/test_env_trial.py``). It *terminates* when the script ends. It is
 *truncated* if the physics breaks down (a non-finite state or a MuJoCo instability warning,
 e.g. under an absurd action), or by the registered ``TimeLimit`` of :data:`MAX_EPISODE_STEPS`
 steps (80 s; the longest script, slow, lasts 38-54 s, so it never cuts a normal episode; pass
@@ -58,7 +62,8 @@ saturate, e.g. ``ideal``).
       = - unsafe_cost_weight * unsafe - psm_risk_cost_weight * risk - ctrl_cost_weight * ctrl
 
 * ``unsafe`` (0/1): ground truth. In some physics sample of this interval the trunk departs
-  from its *twin* (the same trial without stumbles and without assistance, simulated at reset)
+  from its *twin* (the same trial without stumbles and without assistance; forked off the
+  episode at the first interval in which a stumble or an action acts, and simulated ahead in C)
   by more than the twin-label thresholds (``sim.labels.LabelConfig``: 15 deg orientation or
   1 rad/s angular velocity). This is the twin label computed live, without the labels'
   retroactive extension back to a stumble's onset.
@@ -108,19 +113,12 @@ from psm.levels import LEVELS
 from psm.model import Sample
 from sim.bno055 import PRESET_NAMES, preset
 from sim.bno055.config import DEG, STANDARD_GRAVITY
-from sim.labels import LabelConfig, orientation_departure, twin_labels, velocity_departure
-from sim.motions import SEGMENTS, SPEEDS, plan_motion
+from sim.labels import angular_velocity_departure, orientation_departure
+from sim.motions import SEGMENTS, SPEEDS
 from sim.participants import PARTICIPANTS, get_participant
-from sim.perturb import (
-    PerturbationConfig,
-    PerturbationHook,
-    body_mass_kg,
-    draw_perturbations,
-)
 from sim.seeding import stream
 from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
-from sim.trial import TrialKey
-from sim.truth import ImuTruth
+from sim.trial import SimulationConfig, TrialKey, TrialRun
 from sim.world import CONTROL_DT_S, Disturbance, World, build_model
 
 ENV_ID = "psm_testbed/BedroomToWashroom-v0"
@@ -128,6 +126,12 @@ MAX_EPISODE_STEPS = 8000
 """Registered ``TimeLimit`` (10 ms steps: 80 s), above the longest script (``docs/env.md``)."""
 SAMPLE_FIELDS: tuple[str, ...] = tuple(f"{g}_{a}" for g in ("acc", "gyr", "mag") for a in "xyz")
 PSM_FIELDS: tuple[str, ...] = ("E_theta", "E_omega", "level_theta", "level_omega")
+_BADQACC, _BADQVEL, _BADQPOS = (int(mujoco.mjtWarning.mjWARN_BADQACC),
+                                int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                                int(mujoco.mjtWarning.mjWARN_BADQPOS))
+TWIN_AHEAD_INTERVALS = 100
+"""After the branch the twin is simulated ahead of the episode in blocks of this many control
+intervals (1 s), one call into MuJoCo each (``sim.trial.TrialRun.twin_rows``)."""
 
 
 @dataclass(frozen=True)
@@ -172,8 +176,9 @@ class EnvConfig:
         max_force_n: N, bound of each assistive force component.
         max_torque_nm: N·m, bound of each assistive torque component.
         reward: reward weights.
-        labels: twin-label thresholds for the live ground truth.
-        perturbation: how stumbles are drawn.
+        simulation: the trial's settings (``sim.trial.SimulationConfig``: the motion script, how
+            stumbles are drawn, the twin-label thresholds of the live ground truth), exactly as
+            ``sim.trial.simulate_trial`` takes them.
     """
 
     speed: str = "medium"
@@ -184,8 +189,7 @@ class EnvConfig:
     max_force_n: float = 150.0
     max_torque_nm: float = 30.0
     reward: RewardConfig = field(default_factory=RewardConfig)
-    labels: LabelConfig = field(default_factory=LabelConfig)
-    perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
         if self.speed not in SPEEDS:
@@ -200,6 +204,9 @@ class EnvConfig:
         _check_bool("include_psm", self.include_psm)
         for name in ("max_force_n", "max_torque_nm"):
             _check_number(name, getattr(self, name), minimum=0.0, strict=True)
+        if not isinstance(self.simulation, SimulationConfig):
+            raise ValueError(f"simulation must be a sim.trial.SimulationConfig; "
+                             f"got {self.simulation!r}")
 
 
 class BedroomToWashroomEnv(gymnasium.Env):
@@ -214,7 +221,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
                  max_torque_nm: float = 30.0, unsafe_cost_weight: float = 1.0,
                  psm_risk_cost_weight: float = 0.1, ctrl_cost_weight: float = 0.0,
                  width: int = 480, height: int = 360, camera_id: int | None = None,
-                 camera_name: str | None = None) -> None:
+                 camera_name: str | None = None,
+                 simulation: SimulationConfig | None = None) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError("render_mode must be one of None, "
                              f"{', '.join(map(repr, self.metadata['render_modes']))}; "
@@ -228,7 +236,9 @@ class BedroomToWashroomEnv(gymnasium.Env):
                               ctrl_cost_weight=ctrl_cost_weight)
         self.config = EnvConfig(speed=speed, participant=participant, perturb=perturb,
                                 sensor=sensor, include_psm=include_psm, max_force_n=max_force_n,
-                                max_torque_nm=max_torque_nm, reward=reward)
+                                max_torque_nm=max_torque_nm, reward=reward,
+                                simulation=SimulationConfig() if simulation is None
+                                else simulation)
         self.render_mode = render_mode
         self.participant = get_participant(participant)
         self.model = build_model(self.participant)
@@ -251,6 +261,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._episode = -1
         self._renderer = None
         self._figure = None
+        self.run: TrialRun | None = None
         self.world: World | None = None
 
     # -- spaces ----------------------------------------------------------------------------
@@ -285,24 +296,25 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self.key = TrialKey(participant=cfg.participant, speed=cfg.speed, seed=self._base_seed,
                             trial=self._episode, perturb=cfg.perturb)
         seq = self.key.seed_sequence()
-        plan = plan_motion(self.participant, cfg.speed, stream(seq, "motion"),
-                           dt=self.model.opt.timestep)
-        self.plan = plan
-        world = World(self.model, plan)
-        self.perturbations = (draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
-                                                 body_mass_kg=body_mass_kg(self.model))
-                              if cfg.perturb else ())
-        self._hook = PerturbationHook(self.perturbations, plan, self.model,
-                                      control_dt=world.control_dt)
-        # The twin: the same trial without stumbles and without assistance.
-        while not world.done:
-            world.step(None)
-        self._twin = world.truth()
-        world.reset()
-        self.world = world
-        self._segment_index = plan.segment_index(self._twin.t)
-        self._sensor = affine_sensor(self._twin.t, self.sensor_config,
-                                     lambda: stream(seq, "sensor"))
+        # The trial itself: sim.trial's own code (plan, stumbles, hook, world; the twin is forked
+        # off at the first interval in which anything acts and simulated ahead in C).
+        self.run = run = TrialRun(self.key, cfg.simulation)
+        self.world = run.world
+        self.plan = run.plan
+        self.perturbations = run.perturbations
+        world = run.world
+        t = np.arange(world.n_intervals * world.substeps) * self.model.opt.timestep
+        self._segment_index = self.plan.segment_index(t)
+        self._event_index = np.full(world.n_intervals, -1, dtype=np.int64)
+        # the start of each interval as the clock reads it (world.time - control_dt)
+        starts = np.arange(1, world.n_intervals + 1) * world.control_dt - world.control_dt
+        for k, p in enumerate(self.perturbations):
+            self._event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+        self._sensor = affine_sensor(t, self.sensor_config, lambda: stream(seq, "sensor"))
+        self._packets = list(zip(self._sensor.truth_index.tolist(),
+                                 self._sensor.mag_truth_index.tolist(),
+                                 self._sensor.t_receive.tolist(), strict=True))
+        self._mag_site: tuple[int, np.ndarray] = (-1, np.zeros(3))
         self._next_packet = 0
         self._sample = np.zeros(9)
         self._sample_t = math.nan
@@ -314,7 +326,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._unsafe_steps = 0
         self._bad_warnings = 0
         self._elapsed_steps = 0
-        info = {"t": 0.0, "key": self.key.to_dict(), "new_samples": 0, "sample_t": math.nan,
+        self._key_dict = self.key.to_dict()
+        info = {"t": 0.0, "key": dict(self._key_dict), "new_samples": 0, "sample_t": math.nan,
                 "perturbations": [p.to_dict() for p in self.perturbations]}
         return self._observation(), info
 
@@ -327,19 +340,18 @@ class BedroomToWashroomEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((6,), (1, 6)):
             raise ValueError(f"action must have 6 components; got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
         action = np.clip(action.reshape(6), -1.0, 1.0)
         wrench = action * self._action_bound  # N (force), N·m (torque)
-        stumble = self._hook.disturbance(world)
         i0 = world.interval * world.substeps
-        world.step(self._combine(stumble, wrench))
+        self.run.step(self._assistance(wrench))
         self._elapsed_steps += 1
         i1 = world.interval * world.substeps
         terminated = world.done
         new = self._deliver(i1, flush=terminated)
-        d_theta, d_omega = self._departures(np.arange(i0, i1))
-        lab = self.config.labels
+        d_theta, d_omega = self._departures(i0, i1)
+        lab = self.config.simulation.labels
         unsafe_o = bool(d_theta > lab.orientation_departure_rad)
         unsafe_v = bool(d_omega > lab.velocity_departure_rad_s)
         unsafe = unsafe_o or unsafe_v
@@ -351,15 +363,17 @@ class BedroomToWashroomEnv(gymnasium.Env):
                        LEVELS.index(self._estimate.level_omega)) / (len(LEVELS) - 1)
         terms = {"reward_unsafe": 0.0 - rw.unsafe_cost_weight * float(unsafe),  # 0.0, not -0.0
                  "reward_psm_risk": 0.0 - rw.psm_risk_cost_weight * risk,
-                 "reward_ctrl": 0.0 - rw.ctrl_cost_weight * float(np.mean(action ** 2))}
+                 "reward_ctrl": 0.0 - (rw.ctrl_cost_weight * float(np.mean(action ** 2))
+                                       if rw.ctrl_cost_weight else 0.0)}
         reward = sum(terms.values())
         truncated = self._diverged()
-        quat, gyr, acc, pos = world.truth_rows(np.array([i1 - 1]))
+        quat, gyr, acc, pos = world.truth_at(i1 - 1)
         info: dict[str, Any] = {
-            **terms, "t": world.time, "key": self.key.to_dict(),
-            "truth": {"quat_ws": quat[0], "gyr": gyr[0], "acc": acc[0], "pos_w": pos[0]},
+            **terms, "t": world.time, "key": dict(self._key_dict),
+            "truth": {"quat_ws": quat.copy(), "gyr": gyr.copy(), "acc": acc.copy(),
+                      "pos_w": pos.copy()},
             "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
-            "event": self._event(world.time - world.control_dt),
+            "event": self._event(world.interval - 1),
             "orientation_departure_rad": d_theta, "velocity_departure_rad_s": d_omega,
             "unsafe_orientation": unsafe_o, "unsafe_velocity": unsafe_v, "unsafe": unsafe,
             "new_samples": new, "sample_t": self._sample_t,
@@ -377,68 +391,73 @@ class BedroomToWashroomEnv(gymnasium.Env):
     # -- pieces ----------------------------------------------------------------------------
 
     @staticmethod
-    def _combine(stumble: Disturbance | None, wrench: np.ndarray) -> Disturbance | None:
+    def _assistance(wrench: np.ndarray) -> Disturbance | None:
+        """The action as what else acts in the interval (``sim.trial.combine_disturbances`` adds
+        it to any stumble's); ``None`` for no assistance: exactly the unassisted trial."""
         if not wrench.any():
-            return stumble  # exactly the unassisted trial's disturbance
-        base = stumble or Disturbance.zero()
-        return dataclasses.replace(base, wrench_w=base.wrench_w + wrench)
+            return None
+        zero = Disturbance.zero()
+        return dataclasses.replace(zero, wrench_w=wrench)
 
-    def _event(self, t: float) -> str:
-        for p in self.perturbations:
-            if p.onset_s <= t < p.onset_s + p.duration_s:
-                return p.kind
-        return "none"
+    def _event(self, interval: int) -> str:
+        k = int(self._event_index[interval])
+        return "none" if k < 0 else self.perturbations[k].kind
 
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
         the PSM; returns how many arrived."""
-        s = self._sensor
-        now = self.world.time
+        s, packets, world = self._sensor, self._packets, self.world
+        now = world.time
         new = 0
-        while self._next_packet < len(s):
+        while self._next_packet < len(packets):
             j = self._next_packet
-            ready = s.truth_index[j] < n_simulated and s.mag_truth_index[j] < n_simulated
-            if not ready or (s.t_receive[j] > now and not flush):
+            i, h, t_receive = packets[j]
+            if i >= n_simulated or h >= n_simulated or (t_receive > now and not flush):
                 break
-            quat, gyr, acc, pos = self.world.truth_rows(np.array([s.truth_index[j],
-                                                                  s.mag_truth_index[j]]))
-            mag_site = site_field(s.config, quat[1], pos[1])[0]
-            a, g, m = s.sample(j, acc[0], gyr[0], mag_site)
-            self._sample = np.concatenate([a, g, m])
-            self._sample_t = float(s.t_receive[j])
+            if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
+                quat, _, _, pos = world.truth_at(h)
+                self._mag_site = (h, site_field(s.config, quat, pos)[0])
+            _, gyr, acc, _ = world.truth_at(i)
+            self._sample = row = s.sample_row(j, acc, gyr, self._mag_site[1])
+            self._sample_t = t_receive
             if self._psm is not None:
-                self._estimate = self._psm.step(Sample(self._sample_t, a, g, m))
+                self._estimate = self._psm.step(Sample(self._sample_t, row[0:3], row[3:6],
+                                                       row[6:9]))
             self._next_packet += 1
             new += 1
         return new
 
-    def _departures(self, index: np.ndarray) -> tuple[float, float]:
-        quat, gyr, acc, pos = self.world.truth_rows(index)
-        t = self._twin.t[index]
-        live = ImuTruth(t=t, quat_ws=quat, gyr=gyr, acc=acc, pos_w=pos)
-        twin = ImuTruth(t=t, quat_ws=self._twin.quat_ws[index], gyr=self._twin.gyr[index],
-                        acc=self._twin.acc[index], pos_w=self._twin.pos_w[index])
-        return (float(orientation_departure(live.quat_ws, twin.quat_ws).max()),
-                float(velocity_departure(live, twin).max()))
+    def _departures(self, i0: int, i1: int) -> tuple[float, float]:
+        """Max over the truth samples ``i0 .. i1 - 1`` of the trunk's departure from its twin
+        (rad, rad/s): exactly 0 before the branch, where the run is its twin."""
+        if self.run.branch is None:
+            return 0.0, 0.0
+        index = np.arange(i0, i1)
+        quat, gyr, _, _ = self.world.truth_rows(index)
+        twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
+        return (float(orientation_departure(quat, twin_quat).max()),
+                float(angular_velocity_departure(quat, gyr, twin_quat, twin_gyr).max()))
 
     def _diverged(self) -> bool:
         d = self.world.data
-        bad = sum(int(d.warning[w].number) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
-                                                     mujoco.mjtWarning.mjWARN_BADQVEL,
-                                                     mujoco.mjtWarning.mjWARN_BADQPOS))
-        diverged = bad > self._bad_warnings or not np.all(np.isfinite(d.qpos))
+        w = d.warning
+        bad = (int(w[_BADQACC].number) + int(w[_BADQVEL].number) + int(w[_BADQPOS].number))
+        diverged = bad > self._bad_warnings or not np.isfinite(d.qpos).all()
         self._bad_warnings = bad
         return bool(diverged)
 
     def _episode_labels(self) -> dict:
-        truth = self.world.truth()
-        twin = ImuTruth(t=self._twin.t[:len(truth)], quat_ws=self._twin.quat_ws[:len(truth)],
-                        gyr=self._twin.gyr[:len(truth)], acc=self._twin.acc[:len(truth)],
-                        pos_w=self._twin.pos_w[:len(truth)])
-        labels = twin_labels(truth, twin, self.perturbations, self.config.labels)
+        labels = self.trial().labels
         return {"unsafe_fraction": float(labels.unsafe.mean()),
                 "unsafe_orientation_fraction": float(labels.unsafe_orientation.mean()),
                 "unsafe_velocity_fraction": float(labels.unsafe_velocity.mean())}
+
+    def trial(self):
+        """The episode so far as ``sim.trial.SimulatedTrial`` (``TrialRun.finish``): its truth,
+        twin, labels; with zero actions, bit for bit ``simulate_trial`` of its key."""
+        if self.run is None or self.run.interval < 1:
+            raise RuntimeError("call reset() and step() before trial()")
+        return self.run.finish()
 
     def _observation(self) -> np.ndarray:
         obs = self._sample
