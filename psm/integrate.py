@@ -204,7 +204,7 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
 
     ``p = PendulumModel.as_array()``, ``opts = IntegratorConfig.as_array()``.  Returns True if
     the middle Euler angle was clamped at ``pitch_limit_rad``.  ``th_out``, ``v_out`` may be
-    ``th0``, ``v0`` themselves.  Callable from other numba code.
+    ``th0``, ``v0`` themselves (not the held inputs).  Callable from other numba code.
     """
     method = int(opts[_I.method])
     h_next, growth = opts[_I.first_substep_s], opts[_I.substep_growth]
@@ -213,8 +213,8 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
     # the held inputs as tuples of floats: passed by value, never reference counted
     pend = pendulum_tuple(p)
     inputs = (vec3(th_m), vec3(v_m), vec3(gain_k), vec3(gain_b), vec3(tau))
-    th = np.empty(3)
-    v = np.empty(3)
+    th = th_out  # the state is advanced in the output arrays (no allocation per interval)
+    v = v_out
     for i in range(3):
         th[i] = th0[i]
         v[i] = v0[i]
@@ -289,9 +289,6 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
         t += h
     th[2] = wrap_scalar(th[2])
     th[1 - lock] = wrapped_scalar(th[1 - lock])
-    for i in range(3):
-        th_out[i] = th[i]
-        v_out[i] = v[i]
     return clamped
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from .orientation import angles_to_quat, body_rates
+from .pendulum import wrap_scalar
 
 LEVELS = ("high", "medium", "low")
 
@@ -86,10 +87,6 @@ def safety_level(e_mean: float, eps_em: float, eps_ec: float) -> int:
     return 2
 
 
-@njit(cache=True)
-def wrap_pi(a: float) -> float:
-    """Angle wrapped into (−π, π]."""
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
 @njit(cache=True, inline="always")
@@ -102,7 +99,7 @@ def tracking_errors(theta: np.ndarray, theta_m: np.ndarray, dtheta: np.ndarray,
     for i in range(3):
         d = theta[i] - theta_m[i]
         if i == 2 or not -math.pi < d <= math.pi:
-            d = wrap_pi(d)
+            d = wrap_scalar(d)
         se += d * d
         dw = dtheta[i] - dtheta_m[i]
         sw += dw * dw

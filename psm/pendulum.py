@@ -199,8 +199,15 @@ def vec3(a):
 
 @njit(cache=True)
 def wrap_scalar(a):
-    """Angle [rad] wrapped into (−π, π] (scalar :func:`wrap_angle`)."""
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
+    """Angle [rad] wrapped into (−π, π] (scalar :func:`wrap_angle`): ``π − (π − a) mod 2π``.
+
+    The modulo is skipped where it is the identity (``0 <= π − a < 2π``: the floating-point
+    remainder of a smaller non-negative number is that number, exactly), so the result is bit
+    for bit the one of the modulo without its ``fmod`` call."""
+    d = math.pi - a
+    if 0.0 <= d < 2.0 * math.pi:
+        return math.pi - d
+    return math.pi - d % (2.0 * math.pi)
 
 
 @njit(cache=True)
