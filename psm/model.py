@@ -72,28 +72,52 @@ class Sample(NamedTuple):
     mag: np.ndarray | None = None
 
 
-class Estimate(NamedTuple):
-    """PSM output of one sample (units as in :data:`COLUMNS`); levels are strings."""
+_VECTOR_FIELDS = {"theta_m": OUT.theta_m_x, "omega_m": OUT.omega_m_x, "tau_hat": OUT.tau_hat_x,
+                  "theta_psm": OUT.theta_psm_x}
+_SCALAR_FIELDS = ("theta_g", "omega", "p_k", "k_hat", "b_hat", "e_theta", "e_omega", "E_theta",
+                  "E_omega")
 
-    t: float
-    theta_m: np.ndarray
-    omega_m: np.ndarray
-    theta_g: float
-    omega: float
-    p_k: float
-    k_hat: float
-    b_hat: float
-    tau_hat: np.ndarray
-    theta_psm: np.ndarray
-    e_theta: float
-    e_omega: float
-    E_theta: float
-    E_omega: float
-    level_theta: str
-    level_omega: str
-    gap: bool
-    warmup: bool
-    values: np.ndarray  # (N_OUT,) every column of COLUMNS
+
+class Estimate:
+    """PSM output of one sample (units as in :data:`COLUMNS`); levels are strings.
+
+    Fields: t, theta_m, omega_m, theta_g, omega, p_k, k_hat, b_hat, tau_hat, theta_psm, e_theta,
+    e_omega, E_theta, E_omega, level_theta, level_omega, gap, warmup, and ``values``, the
+    (N_OUT,) row of every column of :data:`COLUMNS`. Only ``t`` and ``values`` are stored; the
+    other fields are read from ``values`` when asked for (streaming pays for none it does not
+    use).
+    """
+
+    __slots__ = ("t", "values")
+    _fields = ("t", "theta_m", "omega_m", "theta_g", "omega", "p_k", "k_hat", "b_hat", "tau_hat",
+               "theta_psm", "e_theta", "e_omega", "E_theta", "E_omega", "level_theta",
+               "level_omega", "gap", "warmup", "values")
+
+    def __init__(self, t: float, values: np.ndarray) -> None:
+        self.t = t
+        self.values = values
+
+    def __getattr__(self, name: str):
+        values = self.values
+        if name in _VECTOR_FIELDS:
+            i = _VECTOR_FIELDS[name]
+            return values[i:i + 3]
+        if name in _SCALAR_FIELDS:
+            return values[getattr(OUT, name)]
+        if name in ("level_theta", "level_omega"):
+            return LEVELS[int(values[getattr(OUT, name)])]
+        if name in ("gap", "warmup"):
+            return values[getattr(OUT, name)] == 1.0
+        raise AttributeError(f"Estimate has no field {name!r}; fields: {', '.join(self._fields)}")
+
+    def _asdict(self) -> dict:
+        """``{field: value}`` of every field, in :attr:`_fields` order."""
+        return {name: getattr(self, name) for name in self._fields}
+
+    def __repr__(self) -> str:
+        return (f"Estimate(t={self.t!r}, theta_g={self.theta_g!r}, omega={self.omega!r}, "
+                f"level_theta={self.level_theta!r}, level_omega={self.level_omega!r}, "
+                f"gap={self.gap!r}, warmup={self.warmup!r})")
 
 
 @dataclass
@@ -105,16 +129,39 @@ class _State:
     t_prev: float | None
 
 
-@contextlib.contextmanager
-def _numerical_failure_as_error(t: float | None):
+def _pendulum_error(t: float | None, exc: FloatingPointError) -> RecordingError:
     """The pendulum integrator's FloatingPointError as a project error (``docs/reliability.md``:
     input the PSM cannot follow, e.g. too fast a turn for the sample rate)."""
+    where = f" at t={t!r} s" if t is not None else ""
+    return RecordingError(f"the PSM's pendulum could not follow the input{where} ({exc}); "
+                          "the motion is too fast for the sample rate or out of range")
+
+
+@contextlib.contextmanager
+def _numerical_failure_as_error(t: float | None):
+    """:func:`_pendulum_error` for a block."""
     try:
         yield
     except FloatingPointError as exc:
-        where = f" at t={t!r} s" if t is not None else ""
-        raise RecordingError(f"the PSM's pendulum could not follow the input{where} ({exc}); "
-                             "the motion is too fast for the sample rate or out of range") from None
+        raise _pendulum_error(t, exc) from None
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]]:
+    """(``value`` as a contiguous float (3,) array, its three values as floats); a one-line
+    :class:`OptionError` (``psm.errors.vector3``) if it is not three finite numbers.
+
+    A (3,) float64 array is used as it is if contiguous (else copied, as ``vector3`` does) and
+    checked on its values as Python floats, which is what makes :meth:`PSM.step` cheap; anything
+    else goes through ``vector3``."""
+    if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == (3,):
+        xs = value.tolist()
+        if math.isfinite(xs[0]) and math.isfinite(xs[1]) and math.isfinite(xs[2]):
+            return (value if value.strides == (8,) else value.copy()), xs
+    arr = vector3(value, f"{name} at t={t!r} s")
+    return arr, arr.tolist()
 
 
 class PSM:
@@ -183,31 +230,41 @@ class PSM:
 
     # ----- streaming -----
     def step(self, sample: Sample) -> Estimate:
-        """Process one sample; returns its :class:`Estimate`."""
+        """Process one sample; returns its :class:`Estimate`.
+
+        The checks of :meth:`run`'s recordings, per sample: t a finite number after the previous
+        one, acc, gyr (and mag) three finite numbers each, within the physical ranges. A sample
+        whose vectors already are (3,) float64 arrays takes a fast path through the same checks
+        (:func:`_checked_vector`).
+        """
         if self.params.filter_mode == "zero_phase":
             raise ValueError("PSMParams.filter_mode='zero_phase' is batch-only: use PSM.run, or "
                              "filter_mode='causal' for streaming")
         t, acc, gyr, mag = sample
-        t = finite_number(t, "Sample.t")
-        acc = vector3(acc, f"Sample.acc at t={t!r} s")
-        gyr = vector3(gyr, f"Sample.gyr at t={t!r} s")
+        if not (isinstance(t, float) and math.isfinite(t)):
+            t = finite_number(t, "Sample.t")
+        t = float(t)
+        acc, (a0, a1, a2) = _checked_vector(acc, "Sample.acc", t)
+        gyr, (g0, g1, g2) = _checked_vector(gyr, "Sample.gyr", t)
         if mag is not None:
-            mag = vector3(mag, f"Sample.mag at t={t!r} s")
-        peak = max(abs(gyr[0]), abs(gyr[1]), abs(gyr[2]))
-        if peak > GYRO_RAD_MAX or max(abs(acc[0]), abs(acc[1]), abs(acc[2])) > ACC_ABS_MAX:
+            mag, _ = _checked_vector(mag, "Sample.mag", t)
+        peak = max(abs(g0), abs(g1), abs(g2))
+        if peak > GYRO_RAD_MAX or max(abs(a0), abs(a1), abs(a2)) > ACC_ABS_MAX:
             raise RecordingError(f"sample at t={t!r} s: |gyr| {peak:.1f} rad/s or |acc| beyond "
                                  f"{ACC_ABS_MAX:.0f} m/s², beyond any gyroscope in rad/s "
                                  "(deg/s?) or accelerometer in m/s²; convert to SI")
-        dt, reset = self._interval(float(t))
+        dt, reset = self._interval(t)
         q, rate = self._orientation.step(gyr, acc, mag, dt)
         st = self.state
         out = self._out
-        with _numerical_failure_as_error(float(t)):
+        try:
             psm_step_kernel(np.asarray(q, dtype=float), np.asarray(rate, dtype=float), acc, dt,
                             reset, self._params, self._pmap, self._lowpass, self._basis,
                             self._weight, st.vector, out)
-        st.t_prev = float(t)
-        return estimate_of(float(t), out.copy())
+        except FloatingPointError as exc:
+            raise _pendulum_error(t, exc) from None
+        st.t_prev = t
+        return Estimate(t, out.copy())
 
     # ----- batch -----
     def run(self, recording: pd.DataFrame, *, resume: bool = False) -> pd.DataFrame:
@@ -255,16 +312,7 @@ class PSM:
 
 def estimate_of(t: float, values: np.ndarray) -> Estimate:
     """The :class:`Estimate` of one kernel output row ``values`` (layout ``psm.kernel.OUT``)."""
-    return Estimate(
-        t=t, theta_m=values[OUT.theta_m_x:OUT.theta_m_x + 3],
-        omega_m=values[OUT.omega_m_x:OUT.omega_m_x + 3], theta_g=values[OUT.theta_g],
-        omega=values[OUT.omega], p_k=values[OUT.p_k], k_hat=values[OUT.k_hat],
-        b_hat=values[OUT.b_hat], tau_hat=values[OUT.tau_hat_x:OUT.tau_hat_x + 3],
-        theta_psm=values[OUT.theta_psm_x:OUT.theta_psm_x + 3], e_theta=values[OUT.e_theta],
-        e_omega=values[OUT.e_omega], E_theta=values[OUT.E_theta], E_omega=values[OUT.E_omega],
-        level_theta=LEVELS[int(values[OUT.level_theta])],
-        level_omega=LEVELS[int(values[OUT.level_omega])], gap=values[OUT.gap] == 1.0,
-        warmup=values[OUT.warmup] == 1.0, values=values)
+    return Estimate(t, values)
 
 
 def output_frame(t: np.ndarray, out: np.ndarray) -> pd.DataFrame:
