@@ -137,9 +137,18 @@ def _likely_unit(median_norm_si: float, declared: str, table: dict, lo: float, h
     return None
 
 
-def _check_absolute(frame: pd.DataFrame, columns: tuple[str, ...], limit: float, what: str,
+def _column_block(frame: pd.DataFrame, columns: tuple[str, ...]) -> np.ndarray:
+    """(N, len(columns)) C-contiguous float64 array of ``columns``, filled one column at a time
+    (several times cheaper than selecting a sub-frame and converting it)."""
+    out = np.empty((len(frame), len(columns)))
+    for i, name in enumerate(columns):
+        out[:, i] = frame[name].to_numpy(dtype=float)
+    return out
+
+
+def _check_absolute(block: np.ndarray, columns: tuple[str, ...], limit: float, what: str,
                     hint: str) -> None:
-    values = np.abs(frame[list(columns)].to_numpy(dtype=float))
+    values = np.abs(block)
     over = values > limit
     if over.any():
         row, axis = (int(v) for v in np.argwhere(over)[0])
@@ -161,8 +170,17 @@ def validate_recording(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
     ``statistics=False`` skips the checks on medians (the later chunks of a long recording,
     whose first chunk was checked); the per-sample checks always run.
     """
+    _validated_arrays(frame, gyro_unit=gyro_unit, acc_unit=acc_unit, mag_unit=mag_unit,
+                      time_unit=time_unit, max_interval_s=max_interval_s, statistics=statistics)
+
+
+def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
+                      acc_unit: str = "m/s^2", mag_unit: str = "uT", time_unit: str = "s",
+                      max_interval_s: float | None = None,
+                      statistics: bool = True) -> RecordingArrays:
+    """:func:`validate_recording`, returning the arrays it checked (each column read once)."""
     present_mag = validate_columns(frame)
-    t = frame["t"].to_numpy(dtype=float)
+    t = np.ascontiguousarray(frame["t"].to_numpy(dtype=float))
     dt = np.diff(t)
     if statistics and max_interval_s is not None and len(t) > 1 and \
             np.median(dt) > max_interval_s:
@@ -172,10 +190,10 @@ def validate_recording(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
         raise RecordingError(f"column 't': median interval {med:.4g} s (rate "
                              f"{1 / med:.3g} Hz) exceeds max_interval_s={max_interval_s:g} s: "
                              f"every sample would be a gap and nothing could be assessed{hint}")
-    _check_absolute(frame, GYR, GYRO_RAD_MAX, "gyroscope in rad/s",
+    gyr = _column_block(frame, GYR)
+    _check_absolute(gyr, GYR, GYRO_RAD_MAX, "gyroscope in rad/s",
                     f"|ω| <= {GYRO_RAD_MAX:g} rad/s = 2000 °/s; the values look like deg/s, "
                     "declare gyro unit deg/s")
-    gyr = frame[list(GYR)].to_numpy(dtype=float)
     gyr_norm = np.linalg.norm(gyr, axis=1)
     if statistics and np.median(gyr_norm) > GYRO_MEDIAN_MAX:
         raise RecordingError("columns gyr_x..z have a median norm above "
@@ -192,7 +210,7 @@ def validate_recording(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
             np.percentile(gyr_norm, 99) < GYRO_P99_MIN:
         log.warning("gyr_x..z declared deg/s reach only %.3g rad/s (99th percentile): if the "
                     "values are rad/s, declare gyro unit rad/s", np.percentile(gyr_norm, 99))
-    acc = frame[list(ACC)].to_numpy(dtype=float)
+    acc = _column_block(frame, ACC)
     med = float(np.median(np.linalg.norm(acc, axis=1)))
     if statistics and not ACC_MEDIAN_MIN <= med <= ACC_MEDIAN_MAX:
         unit = _likely_unit(med, acc_unit if acc_unit in ACC_UNITS else "m/s^2", ACC_UNITS,
@@ -204,9 +222,10 @@ def validate_recording(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
                              f"{STANDARD_GRAVITY} m/s² "
                              f"(allowed median {ACC_MEDIAN_MIN:.3g}-{ACC_MEDIAN_MAX:.3g}): "
                              f"{likely}")
-    _check_absolute(frame, ACC, ACC_ABS_MAX, "accelerometer", "|a| <= 400 g")
+    _check_absolute(acc, ACC, ACC_ABS_MAX, "accelerometer", "|a| <= 400 g")
+    mag = None
     if present_mag:
-        mag = frame[list(MAG)].to_numpy(dtype=float)
+        mag = _column_block(frame, MAG)
         med = float(np.median(np.linalg.norm(mag, axis=1)))
         lo, hi = MAG_MEDIAN_RANGE
         if statistics and not lo <= med <= hi:
@@ -217,19 +236,14 @@ def validate_recording(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
             raise RecordingError(f"columns mag_x..z have a median norm of {med:.4g} µT as "
                                  f"declared ({mag_unit}); the geomagnetic field is 25-65 µT "
                                  f"(allowed median {lo:g}-{hi:g}): {likely}")
-        _check_absolute(frame, MAG, MAG_ABS_MAX, "magnetometer", f"|B| <= {MAG_ABS_MAX:g} µT")
+        _check_absolute(mag, MAG, MAG_ABS_MAX, "magnetometer", f"|B| <= {MAG_ABS_MAX:g} µT")
+    return RecordingArrays(t=t, acc=acc, gyr=gyr, mag=mag)
 
 
 def recording_arrays(frame: pd.DataFrame, *, statistics: bool = True) -> RecordingArrays:
-    """Validate (:func:`validate_recording`) and extract contiguous float64 arrays."""
-    validate_recording(frame, statistics=statistics)
-    mag = None
-    if all(c in frame.columns for c in MAG):
-        mag = np.ascontiguousarray(frame[list(MAG)].to_numpy(dtype=float))
-    return RecordingArrays(t=np.ascontiguousarray(frame["t"].to_numpy(dtype=float)),
-                           acc=np.ascontiguousarray(frame[list(ACC)].to_numpy(dtype=float)),
-                           gyr=np.ascontiguousarray(frame[list(GYR)].to_numpy(dtype=float)),
-                           mag=mag)
+    """Validate (:func:`validate_recording`) and extract contiguous float64 arrays (the ones
+    the validation read)."""
+    return _validated_arrays(frame, statistics=statistics)
 
 
 def find_gaps(t: np.ndarray, *, max_interval_s: float) -> list[Gap]:
