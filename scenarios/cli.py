@@ -115,7 +115,8 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "check-dataset": ("scenarios.check_dataset", (), "verify a dataset against its manifest"),
     "build-map": ("scenarios.build_map", (), "the PSM's probability map from simulated trials"),
     "benchmark": ("scenarios.benchmark", (), "Table II analogue: PSM beside baselines"),
-    "bench": ("scenarios.bench", (), "stage-by-stage speed and memory on this machine"),
+    "speed": ("scenarios.speed", (), "the speed report: every stage as a ratio, this machine"),
+    "bench": ("scenarios.speed", (), "alias of speed (its former name)"),
     "sweep": ("scenarios.sweep", (), "PSM and sensor variants on the same trials"),
     "calibrate": ("scenarios.calibrate", (), "thresholds for a false-alarm budget"),
     "realism": ("scenarios.realism", (), "simulated waist motion beside SisFall's people"),
@@ -123,6 +124,10 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "assess": ("psm.__main__", ("assess",), "run the PSM on a recording (python -m psm assess)"),
     "psm": ("psm.__main__", (), "the PSM's own commands (python -m psm ...)"),
 }
+
+
+ALIASES: dict[str, str] = {"bench": "speed"}
+"""Subcommands that are another's former name (same module; not a column of docs/cli.md)."""
 
 
 class _Captured(Exception):
@@ -169,7 +174,7 @@ def command_options(parser: argparse.ArgumentParser) -> dict[str, str]:
 def options_markdown() -> str:
     """The table of ``docs/cli.md``: one row per option, one column per command (``x`` where the
     command has it; ``(dep.)`` a deprecated alias)."""
-    commands = [c for c in SUBCOMMANDS if c != "psm"]
+    commands = [c for c in SUBCOMMANDS if c != "psm" and c not in ALIASES]
     options = {c: command_options(command_parser(c)) for c in commands}
     rows: dict[str, None] = {}
     for c in commands:

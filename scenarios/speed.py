@@ -1,0 +1,580 @@
+"""``python -m scenarios.speed``: the speed report, how fast each stage runs on this machine.
+
+(Not the Table II benchmark of detection quality, which is ``scenarios.benchmark``;
+``scenarios.bench`` and ``psm-testbed bench`` are older names of this command.)
+
+One process, one core unless a line says otherwise. Every line is a figure and the same figure
+as a ratio to a reference measured in the same run, so the ratio holds on a busy machine (the
+load average is printed); wall-clock times are printed, never written into any result file:
+
+* the raw physics of the timed trial's scene: ``mujoco.mj_step(m, d, nstep)`` from the trial's
+  start (the C loop, controls held) and a Python loop of ``mj_step`` replaying the trial's
+  scripted controls and pelvis target, nothing else (the physics cost of the motion itself);
+* each stage of the chain as its time over the replay's for the same trial (``x physics``):
+  ``sim.trial.simulate_trial`` (clean, and perturbed with its twin), the sensor model
+  (``sim.bno055.simulate``), the PSM in batch (``PSM.run``) and streaming (``PSM.step`` per
+  sample), the compiled PSM kernel alone, and the whole chain (simulate, record, PSM, baselines,
+  scoring) for a clean and a perturbed trial;
+* the PSM against the orientation filter alone on the same samples (VQF's compiled
+  ``updateBatch``, and ``VQF.update`` per sample from Python);
+* a Gymnasium env step (``sim.env.BedroomToWashroomEnv``, zero action, PSM off and on) and its
+  reset against one control interval of ``simulate_trial`` (the same 10 ms of the same trial);
+* a small benchmark (``scenarios.benchmark`` trials, PSM and baselines) with 1 worker, and with
+  2 workers against 1 (parallel efficiency);
+* peak memory: the process's maximum resident set and the peak Python allocation of streaming
+  the PSM over a recording and over the same recording 4 times as long (flat when streaming
+  holds no history);
+* with ``--cold``: the first ``python -m scenarios.run --speed fast --perturb`` with an empty numba
+  cache against the same command run again (in subprocesses).
+
+Each line is one function of :class:`Measurements` -> :class:`Line` (listed in :data:`LINES`);
+what several lines share (the trial, its recording, the replay's time) is measured once, on first
+use, by a cached property of :class:`Measurements`. Targets: ``docs/performance.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from scenarios.cli import add_common_options, stage_progress
+
+PARTICIPANT_CHOICES = ("p1", "p2", "p3", "p4", "p5")
+SPEED_CHOICES = ("slow", "medium", "fast")
+"""``sim.participants.PARTICIPANTS`` and ``sim.motions.SPEEDS``, spelled here so that ``--help``
+imports no simulation (``tests/test_speed.py`` checks that they agree)."""
+ENV_STEPS = 400
+"""Env steps timed per measurement (4 s of simulated motion)."""
+
+
+@dataclass(frozen=True)
+class Timing:
+    """``count`` items processed in ``seconds`` of wall-clock time."""
+
+    count: float
+    seconds: float
+
+    @property
+    def rate(self) -> float:
+        return self.count / self.seconds
+
+
+@dataclass(frozen=True)
+class Line:
+    """One line of the report: what was measured, its value, the same as a ratio to a reference
+    measured in this run, and a note (the reference, the target)."""
+
+    name: str
+    value: str
+    ratio: str = ""
+    note: str = ""
+
+
+def best_of(repeats: int, fn: Callable[[], object]) -> float:
+    """Shortest wall-clock time (s) of ``repeats`` calls of ``fn`` (less noise from other load)."""
+    best = float("inf")
+    for _ in range(repeats):
+        gc.collect()
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+# ----- helpers of the measurements (also used by tests) -----
+
+def stream_arrays(frame) -> tuple[np.ndarray, ...]:
+    """(t s, acc m/s², gyr rad/s, mag µT) arrays of a recording, for :func:`psm_streaming`."""
+    return (frame["t"].to_numpy(), frame[["acc_x", "acc_y", "acc_z"]].to_numpy(),
+            frame[["gyr_x", "gyr_y", "gyr_z"]].to_numpy(),
+            frame[["mag_x", "mag_y", "mag_z"]].to_numpy())
+
+
+def psm_streaming(psm, arrays: tuple[np.ndarray, ...]) -> None:
+    """Feed the samples to ``psm`` one at a time, keeping only the latest estimate."""
+    from psm.model import Sample
+
+    t, acc, gyr, mag = arrays
+    psm.reset()
+    for i in range(len(t)):
+        psm.step(Sample(t[i], acc[i], gyr[i], mag[i]))
+
+
+def repeat_recording(frame, times: int):
+    """The measured columns of ``frame`` played ``times`` times in a row (time continued)."""
+    import pandas as pd
+
+    cols = ["t", "acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z", "mag_x", "mag_y", "mag_z"]
+    base = frame[cols]
+    t = base["t"].to_numpy()
+    period = t[-1] - t[0] + float(np.median(np.diff(t)))
+    parts = [base.assign(t=t + k * period) for k in range(times)]
+    return pd.concat(parts, ignore_index=True)
+
+
+def streaming_peak_bytes(psm, frame) -> int:
+    """Peak Python allocation (bytes, tracemalloc) while streaming ``frame`` through ``psm``,
+    beyond the input arrays (extracted before the measurement starts)."""
+    arrays = stream_arrays(frame)
+    gc.collect()
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    base, _ = tracemalloc.get_traced_memory()
+    psm_streaming(psm, arrays)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak - base
+
+
+def max_rss_mb() -> float:
+    """The process's maximum resident set so far, MB (Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def cold_and_warm_seconds() -> tuple[float, float]:
+    """Wall-clock s of ``python -m scenarios.run --speed fast --perturb`` with an empty numba
+    cache (a fresh install's first run), then the same again with the cache it left."""
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        for k in range(2):
+            cmd = [sys.executable, "-m", "scenarios.run", "--speed", "fast", "--perturb",
+                   "--out", os.path.join(tmp, f"run{k}"), "--no-progress", "-q"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+            times.append(time.perf_counter() - t0)
+    return times[0], times[1]
+
+
+# ----- what several lines share, measured once -----
+
+class Measurements:
+    """The timed trial (``participant``, ``speed``, seed 0) and what the lines share, each
+    measured on first use (``repeats``: best of that many)."""
+
+    def __init__(self, *, participant: str, speed: str, repeats: int, bench_trials: int) -> None:
+        from sim.trial import TrialKey
+
+        self.participant = participant
+        self.repeats = repeats
+        self.bench_trials = bench_trials
+        self.key = TrialKey(participant=participant, speed=speed, seed=0, trial=0)
+        self.perturbed_key = TrialKey(participant=participant, speed=speed, seed=0, trial=0,
+                                      perturb=True)
+
+    def best(self, fn: Callable[[], object]) -> float:
+        return best_of(self.repeats, fn)
+
+    def warm_up(self) -> None:
+        """Compiled code (numba caches) and model building, outside every timing."""
+        from scenarios.pipeline import evaluate_recording
+        from sim.recording import record
+        from sim.trial import TrialKey, simulate_trial
+
+        evaluate_recording(record(simulate_trial(TrialKey(participant=self.participant,
+                                                          speed="fast")), "bno055"))
+
+    @cached_property
+    def raw_physics(self) -> tuple[Timing, Timing]:
+        """(C-loop ``mj_step`` with controls held, Python replay of the scripted controls) over
+        the timed trial's physics steps, from its start state."""
+        import mujoco
+
+        from sim import names as N
+        from sim.motions import plan_motion
+        from sim.participants import get_participant
+        from sim.seeding import stream
+        from sim.world import World, build_model
+
+        participant = get_participant(self.key.participant)
+        model = build_model(participant)
+        plan = plan_motion(participant, self.key.speed, stream(self.key.seed_sequence(),
+                                                               "motion"), dt=model.opt.timestep)
+        world = World(model, plan)  # reset() settles the first posture: the trial's start state
+        start = world.data
+        n = world.n_intervals * world.substeps
+        data = mujoco.MjData(model)
+        mocap = int(model.body_mocapid[model.body(N.PELVIS_TARGET).id])
+        ctrl, pos, quat = plan.ctrl[:n], plan.pelvis_pos[:n], plan.pelvis_quat[:n]
+
+        def c_loop() -> None:
+            mujoco.mj_step(model, data, nstep=n)
+
+        def replay() -> None:
+            for i in range(n):
+                data.ctrl[:] = ctrl[i]
+                data.mocap_pos[mocap] = pos[i]
+                data.mocap_quat[mocap] = quat[i]
+                mujoco.mj_step(model, data)
+
+        times = []
+        for loop in (c_loop, replay):
+            best = float("inf")
+            for _ in range(self.repeats):
+                mujoco.mj_copyData(data, model, start)
+                best = min(best, best_of(1, loop))
+            times.append(Timing(n, best))
+        return times[0], times[1]
+
+    @property
+    def physics_s(self) -> float:
+        """s of the Python replay of the timed trial: the reference of every ``x physics``."""
+        return self.raw_physics[1].seconds
+
+    @cached_property
+    def trial(self):
+        from sim.trial import simulate_trial
+
+        return simulate_trial(self.key)
+
+    @cached_property
+    def simulate_s(self) -> float:
+        from sim.trial import simulate_trial
+
+        return self.best(lambda: simulate_trial(self.key))
+
+    @cached_property
+    def recording(self):
+        from sim.recording import record
+
+        return record(self.trial, "bno055")
+
+    @cached_property
+    def psm(self):
+        from scenarios.pipeline import psm_for_recording
+
+        return psm_for_recording(self.recording)
+
+    @cached_property
+    def vqf_s(self) -> tuple[float, float]:
+        """(s for VQF's compiled ``updateBatch``, s for ``VQF.update`` + ``getQuat9D`` +
+        ``getBiasEstimate`` per sample from Python) on the recording's samples, with the PSM's
+        own filter settings: the orientation filter alone."""
+        from vqf import VQF
+
+        from psm.io import recording_arrays
+
+        arrays = recording_arrays(self.recording.frame)
+        cfg = self.psm.orientation_config
+        rate_hz = self.psm.rate_hz
+
+        def make() -> VQF:
+            return VQF(1.0 / rate_hz, -1.0, 1.0 / min(cfg.mag_rate_hz, rate_hz),
+                       tauAcc=cfg.tau_acc_s)
+
+        gyr, acc, mag = arrays.gyr, arrays.acc, arrays.mag
+
+        def batch() -> None:
+            make().updateBatch(gyr, acc, mag)
+
+        def stream() -> None:
+            v = make()
+            for k in range(len(gyr)):
+                v.update(gyr[k], acc[k], mag[k])
+                v.getQuat9D()
+                v.getBiasEstimate()
+
+        return self.best(batch), self.best(stream)
+
+    @cached_property
+    def psm_batch_s(self) -> float:
+        return self.best(lambda: self.psm.run(self.recording.frame))
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.recording.frame)
+
+    def end_to_end_s(self, key) -> float:
+        from scenarios.pipeline import evaluate_recording
+        from sim.recording import record
+        from sim.trial import simulate_trial
+
+        return self.best(lambda: evaluate_recording(record(simulate_trial(key), "bno055")))
+
+    def benchmark(self, workers: int) -> tuple[float, float]:
+        """(s of wall clock, s recorded) of the small benchmark with ``workers`` workers."""
+        from scenarios.benchmark import BenchmarkConfig, run_benchmark
+        from scenarios.executors import ExecutorConfig
+
+        config = BenchmarkConfig(participants=(self.participant,), trials=self.bench_trials)
+        t0 = time.perf_counter()
+        scores = run_benchmark(config, ExecutorConfig(workers=workers), progress=False).scores
+        seconds = time.perf_counter() - t0
+        return seconds, sum(s.duration_s for s in scores if s.detector == "psm")
+
+    @cached_property
+    def benchmark_one_worker(self) -> tuple[float, float]:
+        return self.benchmark(1)
+
+    @property
+    def control_interval_s(self) -> float:
+        """s of one control interval of ``simulate_trial`` (clean), the env's reference."""
+        intervals = round(self.trial.duration_s / self.trial.control_dt)
+        return self.simulate_s / intervals
+
+    def env_step_s(self, *, psm_on: bool) -> tuple[float, float]:
+        """(s per env step with zero action, s per reset) of the timed trial's env, clean (as
+        the reference interval), the PSM off (no PSM term in the reward) or on."""
+        from sim.env import BedroomToWashroomEnv
+
+        env = BedroomToWashroomEnv(speed=self.key.speed, participant=self.participant,
+                                   perturb=False, include_psm=psm_on,
+                                   psm_risk_cost_weight=0.1 if psm_on else 0.0)
+        zero = np.zeros(env.action_space.shape)
+        reset_s = self.best(lambda: env.reset(seed=0))
+
+        def steps() -> None:
+            env.reset(seed=0)
+            t0 = time.perf_counter()
+            for _ in range(ENV_STEPS):
+                _, _, terminated, truncated, _ = env.step(zero)
+                if terminated or truncated:
+                    raise RuntimeError(f"the env episode ended within {ENV_STEPS} steps")
+            times.append(time.perf_counter() - t0)
+
+        times: list[float] = []
+        for _ in range(self.repeats):
+            steps()
+        env.close()
+        return min(times) / ENV_STEPS, reset_s
+
+
+# ----- the lines, one function each -----
+
+def raw_c_loop(m: Measurements) -> Line:
+    c_loop, replay = m.raw_physics
+    return Line("raw mj_step, C loop (controls held)", f"{c_loop.rate:,.0f} steps/s",
+                f"{c_loop.seconds / replay.seconds:.2f}x physics",
+                "physics = the Python replay below, the reference of every 'x physics'")
+
+
+def raw_replay(m: Measurements) -> Line:
+    replay = m.raw_physics[1]
+    return Line("raw mj_step, Python replay of the script", f"{replay.rate:,.0f} steps/s",
+                "1.00x physics", f"{replay.count} steps = {m.trial.duration_s:.1f} s simulated, "
+                f"{m.trial.duration_s / replay.seconds:.0f}x real time")
+
+
+def simulation_clean(m: Measurements) -> Line:
+    steps = m.raw_physics[1].count
+    return Line("testbed simulation (simulate_trial, clean)", f"{steps / m.simulate_s:,.0f} "
+                "steps/s", f"{m.simulate_s / m.physics_s:.2f}x physics",
+                f"{m.trial.duration_s / m.simulate_s:.0f}x real time; target <= 1.25x physics")
+
+
+def simulation_perturbed(m: Measurements) -> Line:
+    from sim.trial import simulate_trial
+
+    seconds = m.best(lambda: simulate_trial(m.perturbed_key))
+    return Line("testbed simulation, perturbed (with its twin)",
+                f"{m.trial.duration_s / seconds:.1f}x real time",
+                f"{seconds / m.physics_s:.2f}x physics", "two simulations: the trial and its twin")
+
+
+def sensor(m: Measurements) -> Line:
+    from sim.bno055 import preset, simulate
+    from sim.seeding import stream
+
+    config = preset("bno055")
+    truth = m.trial.truth
+    samples = simulate(truth, config, stream(m.key.seed_sequence(), "sensor"))
+    seconds = m.best(lambda: simulate(truth, config, stream(m.key.seed_sequence(), "sensor")))
+    return Line("sensor (sim.bno055.simulate)", f"{len(samples.t) / seconds:,.0f} samples/s",
+                f"{seconds / m.physics_s:.3f}x physics",
+                f"{len(truth.t) / seconds:,.0f} truth samples/s in")
+
+
+def psm_streaming_line(m: Measurements) -> Line:
+    arrays = stream_arrays(m.recording.frame)
+    seconds = m.best(lambda: psm_streaming(m.psm, arrays))
+    vqf = m.vqf_s[1]
+    return Line("PSM streaming (PSM.step)", f"{m.n_samples / seconds:,.0f} samples/s",
+                f"{seconds / vqf:.1f}x VQF.update", f"VQF.update alone {m.n_samples / vqf:,.0f} "
+                f"samples/s; {seconds / m.physics_s:.3f}x physics; target 150,000")
+
+
+def psm_batch_line(m: Measurements) -> Line:
+    vqf = m.vqf_s[0]
+    return Line("PSM batch (PSM.run)", f"{m.n_samples / m.psm_batch_s:,.0f} samples/s",
+                f"{m.psm_batch_s / vqf:.1f}x VQF.updateBatch",
+                f"VQF.updateBatch alone {m.n_samples / vqf:,.0f} samples/s; "
+                f"{m.psm_batch_s / m.physics_s:.3f}x physics; target 1,000,000")
+
+
+def psm_kernel_line(m: Measurements) -> Line:
+    """The compiled kernel alone over the recording, the orientation filter's output given."""
+    from psm.io import recording_arrays
+    from psm.kernel import N_OUT, psm_run_kernel
+
+    psm = m.psm
+    arrays = recording_arrays(m.recording.frame)
+    n = len(arrays.t)
+    dts = np.concatenate([[1.0 / psm.rate_hz], np.diff(arrays.t)])
+    resets = np.zeros(n, dtype=np.int64)
+    resets[0] = 1
+    psm.reset()
+    quats, rates = psm._orientation.batch(arrays.gyr, arrays.acc, arrays.mag, dts)
+    out = np.empty((n, N_OUT))
+
+    def run() -> None:
+        psm.reset()
+        psm_run_kernel(quats, rates, arrays.acc, dts, resets, psm._params, psm._pmap,
+                       psm._lowpass, psm._basis, psm._weight, psm.state.vector, out)
+
+    seconds = m.best(run)
+    return Line("PSM compiled kernel alone", f"{n / seconds:,.0f} samples/s",
+                f"{seconds / m.psm_batch_s:.2f}x PSM.run",
+                f"{1e9 * seconds / n:,.0f} ns a sample; the rest of PSM.run: VQF, checks, frame")
+
+
+def end_to_end_clean(m: Measurements) -> Line:
+    seconds = m.end_to_end_s(m.key)
+    return Line("end to end, one clean trial", f"{m.trial.duration_s / seconds:.1f}x real time",
+                f"{seconds / m.physics_s:.2f}x physics",
+                "simulate + record + PSM + baselines + scoring; target >= 200x real time")
+
+
+def end_to_end_perturbed(m: Measurements) -> Line:
+    seconds = m.end_to_end_s(m.perturbed_key)
+    return Line("end to end, one perturbed trial", f"{m.trial.duration_s / seconds:.1f}x real "
+                "time", f"{seconds / m.physics_s:.2f}x physics",
+                "with the twin for the labels; target >= 150x real time")
+
+
+def env_psm_off(m: Measurements) -> Line:
+    step_s, reset_s = m.env_step_s(psm_on=False)
+    return Line("Gymnasium env step, PSM off", f"{1 / step_s:,.0f} steps/s",
+                f"{step_s / m.control_interval_s:.1f}x a simulate_trial interval",
+                f"reset {1e3 * reset_s:.0f} ms (target 50 ms); target 10,000 steps/s")
+
+
+def env_psm_on(m: Measurements) -> Line:
+    step_s, _ = m.env_step_s(psm_on=True)
+    return Line("Gymnasium env step, PSM on", f"{1 / step_s:,.0f} steps/s",
+                f"{step_s / m.control_interval_s:.1f}x a simulate_trial interval",
+                "target 5,000 steps/s")
+
+
+def benchmark_one_worker(m: Measurements) -> Line:
+    seconds, recorded = m.benchmark_one_worker
+    return Line(f"small benchmark ({m.bench_trials} trial(s) a speed), 1 worker",
+                f"{recorded / seconds:.1f}x real time", "",
+                f"{recorded:.0f} s recorded in {seconds:.1f} s")
+
+
+def benchmark_two_workers(m: Measurements) -> Line:
+    seconds, recorded = m.benchmark(2)
+    one = m.benchmark_one_worker[0]
+    return Line("small benchmark, 2 workers", f"{recorded / seconds:.1f}x real time",
+                f"{100 * one / (2 * seconds):.0f} % parallel efficiency",
+                f"1 worker {one:.1f} s, 2 workers {seconds:.1f} s (includes starting the "
+                "workers); target >= 80 %")
+
+
+def streaming_memory(m: Measurements) -> Line:
+    long_frame = repeat_recording(m.recording.frame, 4)
+    peak1 = streaming_peak_bytes(m.psm, m.recording.frame)
+    peak4 = streaming_peak_bytes(m.psm, long_frame)
+    return Line("peak Python allocation streaming 4x / 1x", f"{peak4 / 1024:.0f} KiB",
+                f"{peak4 / max(peak1, 1):.2f}x the 1x recording",
+                f"1x {peak1 / 1024:.0f} KiB over {m.n_samples} samples (flat: ~1x; tracemalloc "
+                "counts Python allocations only)")
+
+
+def process_memory(m: Measurements) -> Line:
+    return Line("peak memory, this process (max RSS)", f"{max_rss_mb():.0f} MB", "",
+                "MuJoCo, numba, pandas, SciPy and the measurements above")
+
+
+def cold_start(m: Measurements) -> Line:
+    cold, warm = cold_and_warm_seconds()
+    return Line("cold start: first scenarios.run --speed fast --perturb", f"{cold:.1f} s",
+                f"{cold / warm:.2f}x warm", f"warm {warm:.1f} s: {cold - warm:+.1f} s "
+                "(empty numba cache; target <= +5 s)")
+
+
+LINES: tuple[Callable[[Measurements], Line], ...] = (
+    raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
+    psm_batch_line, psm_kernel_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
+    env_psm_on, benchmark_one_worker, benchmark_two_workers, streaming_memory, process_memory,
+)
+"""Every line's function, in report order (the progress bar shows the function's name)."""
+COLD_LINES: tuple[Callable[[Measurements], Line], ...] = (cold_start,)
+"""Added by ``--cold``."""
+
+
+def format_lines(lines: list[Line]) -> str:
+    """The report's table: name, value, ratio, note, aligned."""
+    w = max(len(x.name) for x in lines)
+    v = max(len(x.value) for x in lines)
+    r = max(len(x.ratio) for x in lines)
+    return "\n".join(f"  {x.name:<{w}}  {x.value:>{v}}  {x.ratio:<{r}}  {x.note}".rstrip()
+                     for x in lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.speed",
+        description="The speed report: every stage of the testbed on this machine, each as a "
+                    "ratio to a reference measured in the same run.")
+    parser.add_argument("--participant", default="p1", choices=PARTICIPANT_CHOICES,
+                        help="participant preset whose model and trial are timed (default p1)")
+    parser.add_argument("--speed", default="medium", choices=SPEED_CHOICES,
+                        help="motion speed of the timed trial (default medium)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timing repeats, the best is reported (default 3)")
+    parser.add_argument("--bench-trials", type=int, default=1,
+                        help="trials per speed of the small benchmark, one participant, clean "
+                             "and perturbed (default 1)")
+    parser.add_argument("--cold", action="store_true",
+                        help="also time a first run with an empty numba cache against a warm "
+                             "one (two subprocesses of scenarios.run, about 30 s)")
+    add_common_options(parser, progress=True)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from psm.errors import run_command
+
+    return run_command(_main, argv, prog="scenarios.speed")
+
+
+def _main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.repeats < 1 or args.bench_trials < 1:
+        print("error: --repeats and --bench-trials must be positive integers", file=sys.stderr)
+        return 2
+    import mujoco
+    measured = Measurements(participant=args.participant, speed=args.speed,
+                            repeats=args.repeats, bench_trials=args.bench_trials)
+    load = os.getloadavg()
+    print(f"scenarios.speed: participant {args.participant}, speed {args.speed}, best of "
+          f"{args.repeats}; MuJoCo {mujoco.__version__}; load average {load[0]:.2f} "
+          f"{load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    plan = [*LINES, *COLD_LINES] if args.cold else list(LINES)
+    stages = ("warm-up", *(line.__name__ for line in plan))
+    lines = []
+    with stage_progress(stages, enabled=not args.no_progress, desc="speed") as stage:
+        stage("warm-up")
+        measured.warm_up()
+        for line in plan:
+            stage(line.__name__)
+            lines.append(line(measured))
+    print(format_lines(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""scenarios.speed (the speed report): its helpers, its lines, and the scenarios.bench alias.
+
+Speed itself is measured by the report, never asserted by a timed test."""
+
+import numpy as np
+import pytest
+
+from scenarios import cli, speed
+from scenarios.pipeline import psm_for_recording
+from scenarios.speed import Line, format_lines, repeat_recording, streaming_peak_bytes
+from sim.recording import record
+from sim.trial import TrialKey, simulate_trial
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return record(simulate_trial(TrialKey(participant="p1", speed="fast")), "bno055")
+
+
+def test_repeated_recording_continues_time(recording):
+    long = repeat_recording(recording.frame, 3)
+    t = long["t"].to_numpy()
+    assert len(long) == 3 * len(recording.frame)
+    assert np.all(np.diff(t) > 0)
+    n = len(recording.frame)
+    np.testing.assert_array_equal(long["gyr_x"].to_numpy()[n:2 * n],
+                                  recording.frame["gyr_x"].to_numpy())
+
+
+def test_streaming_memory_is_flat_in_trial_length(recording):
+    psm = psm_for_recording(recording)
+    short = streaming_peak_bytes(psm, recording.frame)
+    long = streaming_peak_bytes(psm, repeat_recording(recording.frame, 4))
+    # a PSM that kept per-sample history would need >= 4x; 46 floats per sample alone are
+    # 368 B x 6700 extra samples = 2.4 MB
+    assert long < 1.5 * short + 16 * 1024
+
+
+def test_choices_spelled_for_help_agree_with_the_simulation():
+    from sim.motions import SPEEDS
+    from sim.participants import PARTICIPANTS
+
+    assert speed.PARTICIPANT_CHOICES == tuple(PARTICIPANTS)
+    assert speed.SPEED_CHOICES == tuple(SPEEDS)
+
+
+def test_the_report_has_every_issue_figure():
+    """One function per line; the issue's figures are all there (each stage against the raw
+    physics, the PSM against VQF, the env against simulate_trial, 2 workers against 1, cold
+    against warm with --cold)."""
+    names = [f.__name__ for f in speed.LINES]
+    assert len(set(names)) == len(names)
+    assert set(names) >= {"raw_c_loop", "raw_replay", "simulation_clean", "simulation_perturbed",
+                          "sensor", "psm_streaming_line", "psm_batch_line", "psm_kernel_line",
+                          "end_to_end_clean", "end_to_end_perturbed", "env_psm_off",
+                          "env_psm_on", "benchmark_one_worker", "benchmark_two_workers",
+                          "streaming_memory", "process_memory"}
+    assert speed.COLD_LINES == (speed.cold_start,)
+
+
+def test_format_lines_aligns_columns():
+    text = format_lines([Line("a", "1 x", "2x ref", "note"), Line("longer name", "100 x")])
+    rows = text.splitlines()
+    assert len(rows) == 2
+    assert rows[0].index("1 x") + 3 == rows[1].index("100 x") + 5  # values right-aligned
+    assert rows[1].endswith("100 x")
+
+
+def test_bench_is_an_alias_of_speed():
+    import scenarios.bench as bench
+
+    assert bench.main is speed.main
+    assert bench.repeat_recording is repeat_recording
+    assert cli.SUBCOMMANDS["bench"][0] == cli.SUBCOMMANDS["speed"][0] == "scenarios.speed"
+    assert cli.ALIASES == {"bench": "speed"}
+
+
+def test_one_measured_line_runs(recording):
+    """A line function on a real (small) Measurements: the kernel line, cheap to measure."""
+    m = speed.Measurements(participant="p1", speed="fast", repeats=1, bench_trials=1)
+    m.__dict__["recording"] = recording  # the cached property, pre-filled
+    m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
+    line = speed.psm_kernel_line(m)
+    assert line.value.endswith("samples/s") and line.ratio.endswith("x PSM.run")
