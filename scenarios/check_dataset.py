@@ -23,7 +23,6 @@ from pathlib import Path
 
 from psm.errors import PsmTestbedError, run_command
 from scenarios.cli import add_common_options
-from scenarios.dataset import MANIFEST_FILE, MANIFEST_VERSION, REQUEST_FILE, TRIALS_DIR, sha256_of
 
 EXIT_DEFECTS = 1
 
@@ -44,6 +43,7 @@ def _read_json(path: Path, problems: list[str]) -> dict | None:
 
 
 def _planned_names(request: dict, problems: list[str]) -> set[str] | None:
+    from scenarios.dataset import REQUEST_FILE
     from scenarios.generate import GenerateRequest, file_name, plan_trials
 
     fields = ("participants", "speeds", "trials", "perturb_share", "seed", "sensor")
@@ -58,6 +58,13 @@ def _planned_names(request: dict, problems: list[str]) -> set[str] | None:
 
 def verify_dataset(folder: Path) -> tuple[dict | None, list[str]]:
     """(the manifest or None, every defect found) of the dataset in ``folder``."""
+    from scenarios.dataset import (
+        MANIFEST_FILE,
+        MANIFEST_VERSION,
+        REQUEST_FILE,
+        TRIALS_DIR,
+        sha256_of,
+    )
     from scenarios.generate import verify_trial
     from sim.trial import TrialKey
 

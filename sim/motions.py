@@ -37,7 +37,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sim import layout
 from sim import names as N
@@ -847,6 +846,8 @@ def leg_references(
     """Leg joint references (rad, by actuator name) that keep the ankles on ``ankle_w``
     (N, 2, 3) for the pelvis pose (``pelvis_pos`` (N, 3), ``pelvis_quat`` (N, 4) w-first,
     ``pelvis_pitch`` (N,) rad); used by the script and by perturbations that move the pelvis."""
+    from scipy.spatial.transform import Rotation  # on use: keeps --help free of SciPy
+
     mats = Rotation.from_quat(pelvis_quat, scalar_first=True).as_matrix()
     out = {}
     for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
