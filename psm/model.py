@@ -158,7 +158,7 @@ def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]
     else goes through ``vector3``."""
     if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == (3,):
         xs = value.tolist()
-        if math.isfinite(xs[0]) and math.isfinite(xs[1]) and math.isfinite(xs[2]):
+        if math.isfinite(xs[0] + xs[1] + xs[2]):  # else NaN/inf, or an overflowing sum
             return (value if value.strides == (8,) else value.copy()), xs
     arr = vector3(value, f"{name} at t={t!r} s")
     return arr, arr.tolist()

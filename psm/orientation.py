@@ -86,7 +86,7 @@ class OrientationFilter:
             raise ValueError(f"rate_hz={rate_hz!r}: must be a finite number > 0")
         self.config = config
         self.rate_hz = float(rate_hz)
-        self._last_mag = np.full(3, np.nan)
+        self._last_mag = [math.nan, math.nan, math.nan]  # µT, the last magnetometer value passed
         if config.filter == "vqf":
             from vqf import VQF
 
@@ -115,11 +115,14 @@ class OrientationFilter:
         use_mag = self.config.use_magnetometer and mag is not None
         if self.config.filter == "vqf":
             v = self._vqf
+            # a held magnetometer value is not passed again (NaN compares unequal: passed);
+            # compared as Python floats (exact, and cheaper than indexing the array)
+            values = mag.tolist() if use_mag else None
             last = self._last_mag
-            # a held magnetometer value is not passed again (NaN compares unequal: passed)
-            if use_mag and not (mag[0] == last[0] and mag[1] == last[1] and mag[2] == last[2]):
+            if use_mag and not (values[0] == last[0] and values[1] == last[1]
+                                and values[2] == last[2]):
                 v.update(gyr, acc, mag)  # = updateGyr, updateAcc, updateMag
-                self._last_mag = np.array(mag, dtype=float)
+                self._last_mag = values
             else:
                 v.update(gyr, acc)  # = updateGyr, updateAcc
             quat = v.getQuat9D() if use_mag else v.getQuat6D()
@@ -157,11 +160,11 @@ class OrientationFilter:
                    mag: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if self.config.use_magnetometer and mag is not None:
             mag = np.array(mag, dtype=float)  # a copy: the held rows are zeroed below
-            previous = np.concatenate([self._last_mag[None, :], mag[:-1]])
+            previous = np.concatenate([np.array([self._last_mag], dtype=float), mag[:-1]])
             held = np.all(mag == previous, axis=1)
             passed = np.flatnonzero(~held)
             if passed.size:
-                self._last_mag = mag[passed[-1]].copy()
+                self._last_mag = mag[passed[-1]].tolist()
             mag[held] = 0.0
             out = self._vqf.updateBatch(gyr, acc, mag)
             quats = out["quat9D"]
