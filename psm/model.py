@@ -98,16 +98,17 @@ class Estimate:
         self.values = values
 
     def __getattr__(self, name: str):
-        values = self.values
+        # only for the fields not stored (``values`` is looked up only for a field's name, so
+        # copying or unpickling, which probe other names on an empty instance, never recurse)
         if name in _VECTOR_FIELDS:
             i = _VECTOR_FIELDS[name]
-            return values[i:i + 3]
+            return self.values[i:i + 3]
         if name in _SCALAR_FIELDS:
-            return values[getattr(OUT, name)]
+            return self.values[getattr(OUT, name)]
         if name in ("level_theta", "level_omega"):
-            return LEVELS[int(values[getattr(OUT, name)])]
+            return LEVELS[int(self.values[getattr(OUT, name)])]
         if name in ("gap", "warmup"):
-            return values[getattr(OUT, name)] == 1.0
+            return self.values[getattr(OUT, name)] == 1.0
         raise AttributeError(f"Estimate has no field {name!r}; fields: {', '.join(self._fields)}")
 
     def _asdict(self) -> dict:
