@@ -23,22 +23,21 @@ import argparse
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psm.config import PSMParams
-from psm.default_map import default_map_path
-from psm.model import reduced_variables
+from psm.packaged_map import default_map_path
 from psm.probability_map import ProbabilityMap, build_probability_map, save_map
 from scenarios.cli import add_common_options, add_executor_options, add_sensor_option, csv_list
-from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
-from scenarios.pipeline import psm_params_for, recording_rate_hz, simulate_and_record
 from scenarios.seeds import MAP_SEED
 from sim.bno055 import PRESET_NAMES, preset
 from sim.participants import PARTICIPANTS
-from sim.recording import package_version
-from sim.sensor_stream import link_rate_hz
-from sim.trial import TrialKey
+
+if TYPE_CHECKING:
+    from scenarios.executors import ExecutorConfig
+    from sim.trial import TrialKey
 
 REPETITIONS: dict[str, int] = {"slow": 2, "medium": 2, "fast": 1}
 """Repetitions of the whole motion per speed and participant (the paper's map recordings)."""
@@ -55,12 +54,17 @@ class MapTask:
 
 def map_keys(participants: tuple[str, ...], seed: int = MAP_SEED) -> list[TrialKey]:
     """The unperturbed trials the map is built from, in a fixed order."""
+    from sim.trial import TrialKey
+
     return [TrialKey(participant=p, speed=s, seed=seed, trial=i, perturb=False)
             for p in participants for s, n in REPETITIONS.items() for i in range(n)]
 
 
 def reduce_trial(task: MapTask) -> tuple[np.ndarray, np.ndarray]:
     """(θ_g rad, ω rad/s) per recorded sample of one trial, with the participant's own body."""
+    from psm.model import reduced_variables
+    from scenarios.pipeline import psm_params_for, recording_rate_hz, simulate_and_record
+
     rec = simulate_and_record(task.key, task.sensor)
     params = psm_params_for(rec.metadata["participant"], task.params)
     return reduced_variables(rec.frame, rate_hz=recording_rate_hz(rec), params=params)
@@ -70,6 +74,10 @@ def build_map(participants: tuple[str, ...] = DEFAULT_PARTICIPANTS, *, sensor: s
               params: PSMParams | None = None, executor: ExecutorConfig | None = None,
               progress: bool = True) -> ProbabilityMap:
     """The probability map of ``participants``' unperturbed map trials, with provenance."""
+    from scenarios.executors import ExecutorConfig, run_tasks
+    from sim.recording import package_version
+    from sim.sensor_stream import link_rate_hz
+
     params = params or PSMParams()
     rate_hz = link_rate_hz(preset(sensor))  # = recording_rate_hz of each map recording
     keys = map_keys(participants)
@@ -109,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None = None) -> int:
+    from scenarios.executors import ExecutorConfig, SchedulerUnreachable
+
     parser = argparse.ArgumentParser(
         prog="python -m scenarios.build_map",
         description="Build the PSM's probability map from simulated unperturbed trials "

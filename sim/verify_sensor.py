@@ -15,6 +15,7 @@ import importlib.util
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from tqdm import tqdm
@@ -23,12 +24,11 @@ from psm.cli_common import add_common_options, add_deprecated_alias, stage_progr
 from psm.contract import DEG, STANDARD_GRAVITY, WORLD_GRAVITY
 from psm.errors import PsmTestbedError, run_command
 from psm.output_folder import check_output_folder, output_folder
-from sim.bno055 import PRESET_NAMES, LinkConfig, SensorConfig, preset, register_lsb, simulate
-from sim.bno055.config import InertialErrors
-from sim.bno055.synthetic import static_truth
 from sim.seeding import stream, trial_seed_sequence
-from sim.sensor_figures import plot_allan_deviation
-from sim.truth import ImuTruth
+
+if TYPE_CHECKING:
+    from sim.bno055 import LinkConfig, SensorConfig
+    from sim.bno055.config import InertialErrors
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,9 @@ def allan_analysis(
     """
     import allantools  # the [verify] extra; main() names it when missing
 
+    from sim.bno055 import LinkConfig, register_lsb, simulate
+    from sim.bno055.synthetic import static_truth
+
     streamed = dataclasses.replace(config, link=LinkConfig())
     samples = simulate(static_truth(duration_s, rate_hz=200.0), streamed, _rng(seed, "device"))
     rate = samples.device_rate_hz
@@ -108,6 +111,9 @@ def turn_on_spread(config: SensorConfig, *, devices: int, seed: int,
     """Spread (rms over devices and axes) of the static offset of ``devices`` seeded devices, with
     the other per-device terms (mounting, scale, cross-axis, g-sensitivity) off so that the offset
     is the turn-on bias alone."""
+    from sim.bno055 import LinkConfig, simulate
+    from sim.bno055.synthetic import static_truth
+
 
     def no_matrix(errors: InertialErrors) -> InertialErrors:
         return dataclasses.replace(errors, scale_error_sd=0.0, cross_axis_sd=0.0)
@@ -138,6 +144,10 @@ def turn_on_spread(config: SensorConfig, *, devices: int, seed: int,
 def saturation_and_lsb(config: SensorConfig, *, seed: int) -> dict[str, float]:
     """Largest output under a stimulus far beyond range, and the finest step between distinct
     output values (the LSB), for accelerometer (m/s²), gyroscope (rad/s) and magnetometer (µT)."""
+    from sim.bno055 import simulate
+    from sim.bno055.synthetic import static_truth
+    from sim.truth import ImuTruth
+
     n = 2000
     acc_range = config.accelerometer.range_g * STANDARD_GRAVITY
     gyr_range = config.gyroscope.range_dps * DEG
@@ -166,6 +176,9 @@ def saturation_and_lsb(config: SensorConfig, *, seed: int) -> dict[str, float]:
 
 def link_analysis(config: SensorConfig, *, duration_s: float, seed: int) -> dict[str, float]:
     """Achieved rates and losses of the configured link on a static recording."""
+    from sim.bno055 import simulate
+    from sim.bno055.synthetic import static_truth
+
     s = simulate(static_truth(duration_s, rate_hz=200.0), config, _rng(seed, "device"))
     gaps = np.diff(s.t)
     return {
@@ -189,6 +202,8 @@ def verification_rows(
     config: SensorConfig, *, duration_s: float, devices: int, seed: int, progress: bool = True
 ) -> tuple[list[Row], dict[str, dict[str, np.ndarray]]]:
     """The verification table and the Allan curves."""
+    from sim.bno055 import register_lsb
+
     allan, streamed = allan_analysis(config, duration_s=duration_s, seed=seed)
     lsb = register_lsb(config.output)
     rows: list[Row] = []
@@ -306,6 +321,9 @@ MAX_DEVICES = 100_000
 
 
 def _main(argv: list[str] | None = None) -> int:
+    from sim.bno055 import PRESET_NAMES, preset
+    from sim.sensor_figures import plot_allan_deviation
+
     parser = argparse.ArgumentParser(
         prog="python -m sim.verify_sensor", description=__doc__.split("\n\n")[0]
     )

@@ -41,13 +41,11 @@ print(json.dumps({"code": code, "help": out.getvalue(), "heavy": heavy}))
 STILL_HEAVY = {
     "generate": "scenarios.dataset -> sim.recording -> sim.perturb (mujoco) and scipy; the "
                 "parser's --sensor-site choices come from sim.recording",
-    "build-map": "psm.default_map -> psm.orientation (numba); the --out default comes from it",
     "benchmark": "psm.default_map -> psm.orientation (numba); scenarios.pipeline and "
                  "scenarios.dataset -> sim.recording (mujoco)",
     "sweep": "scenarios.benchmark (numba, mujoco)",
     "calibrate": "scenarios.benchmark (numba, mujoco)",
     "realism": "scenarios.realism_features -> scipy.signal (the parser uses its constants)",
-    "verify-sensor": "sim.bno055's sensor stages -> scipy.signal",
 }
 
 
