@@ -7,8 +7,14 @@ from __future__ import annotations
 
 import sys
 
+from scenarios import speed
 from scenarios.speed import *  # noqa: F403 (the alias re-exports the speed report)
-from scenarios.speed import main
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``scenarios.speed.main``: the speed report under its former name."""
+    return speed.main(argv)
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -66,10 +66,12 @@ def test_format_lines_aligns_columns():
     assert rows[1].endswith("100 x")
 
 
-def test_bench_is_an_alias_of_speed():
+def test_bench_is_an_alias_of_speed(monkeypatch):
     import scenarios.bench as bench
 
-    assert bench.main is speed.main
+    calls = []
+    monkeypatch.setattr(speed, "main", lambda argv=None: calls.append(argv) or 0)
+    assert bench.main(["--repeats", "2"]) == 0 and calls == [["--repeats", "2"]]
     assert bench.repeat_recording is repeat_recording
     assert cli.SUBCOMMANDS["bench"][0] == cli.SUBCOMMANDS["speed"][0] == "scenarios.speed"
     assert cli.ALIASES == {"bench": "speed"}
