@@ -32,7 +32,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, resample_poly, sosfiltfilt
 
 FEATURES: tuple[str, ...] = ("peak_rate", "peak_acc", "peak_jerk", "tilt_range", "duration")
 FEATURE_UNITS: dict[str, str] = {"peak_rate": "rad/s", "peak_acc": "m/s²", "peak_jerk": "m/s³",
@@ -81,6 +80,8 @@ def decimate_uniform(x: np.ndarray, rate_hz: float, target_hz: float) -> np.ndar
         return np.asarray(x, dtype=float)
     # padtype="line": the FIR sees the signal continued by its end trend, not zeros (which would
     # ramp the first samples up from 0 m/s² and show as a jolt at the start of every file).
+    from scipy.signal import resample_poly  # on use: the realism command's --help stays light
+
     return resample_poly(np.asarray(x, dtype=float), 1, round(factor), axis=0, padtype="line")
 
 
@@ -96,6 +97,8 @@ def interpolate_uniform(t: np.ndarray, x: np.ndarray, target_hz: float
 
 def lowpass(x: np.ndarray, config: FeatureConfig) -> np.ndarray:
     """Zero-phase Butterworth low-pass of (N, k) samples at ``config.rate_hz``."""
+    from scipy.signal import butter, sosfiltfilt
+
     sos = butter(config.order, config.cutoff_hz, fs=config.rate_hz, output="sos")
     return sosfiltfilt(sos, x, axis=0)
 

@@ -45,7 +45,6 @@ STILL_HEAVY = {
                  "scenarios.dataset -> sim.recording (mujoco)",
     "sweep": "scenarios.benchmark (numba, mujoco)",
     "calibrate": "scenarios.benchmark (numba, mujoco)",
-    "realism": "scenarios.realism_features -> scipy.signal (the parser uses its constants)",
 }
 
 
