@@ -29,7 +29,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -39,7 +39,9 @@ from psm.output_folder import atomic_write_file
 from psm.provenance import provenance
 from scenarios.datacard import datacard_text
 from scenarios.schema import with_key_columns
-from sim.recording import Recording, recording_table
+
+if TYPE_CHECKING:
+    from sim.recording import Recording
 
 REQUEST_FILE = "dataset.json"
 MANIFEST_FILE = "manifest.json"
@@ -125,6 +127,8 @@ def trial_table(recording: Recording) -> pa.Table:
     """The Arrow table of a dataset trial file: the key columns
     (``scenarios.schema.KEY_COLUMNS``) then the recording's columns, units in the field metadata,
     the recording's metadata under ``psm.contract.METADATA_KEY``."""
+    from sim.recording import recording_table  # on use: the dataset readers need no MuJoCo
+
     return with_key_columns(recording_table(recording), recording.metadata["key"])
 
 

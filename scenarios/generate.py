@@ -31,6 +31,7 @@ import logging
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -51,13 +52,15 @@ from scenarios.dataset import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.seeds import EVALUATION_SEED, NAMESPACES, check_seed, namespace_of
-from scenarios.spec import SensorSpec, TrialSpec, record_spec
 from sim.bno055 import PRESET_NAMES, config_to_dict
 from sim.motions import SPEEDS
+from sim.names import RECORDING_SITES
 from sim.participants import PARTICIPANTS
-from sim.recording import RECORDING_SITES
 from sim.seeding import stream
-from sim.trial import TrialKey
+from sim.trial_key import TrialKey
+
+if TYPE_CHECKING:
+    from scenarios.spec import TrialSpec
 
 BATCH_TASKS = 64
 """Trials handed to the executor at a time (each result is a trial file's bytes, ~0.5-1 MB)."""
@@ -184,6 +187,8 @@ def dataset_spec(sensor: str = "bno055", sensor_site: str = "chest") -> TrialSpe
     """The (unresolved) ``scenarios.spec.TrialSpec`` of every trial of a dataset, its key aside:
     the default simulation, the ``sensor`` preset at ``sensor_site``, and the PSM set-up and
     detectors a consumer of the dataset judges it with by default."""
+    from scenarios.spec import SensorSpec, TrialSpec
+
     return TrialSpec(sensor=SensorSpec(preset=sensor, site=sensor_site))
 
 
@@ -195,6 +200,8 @@ def trial_spec(request: GenerateRequest, key: TrialKey) -> TrialSpec:
 def compute_trial(task: TrialTask) -> bytes:
     """Simulate and record one trial (``scenarios.spec.record_spec``); the Parquet bytes of its
     file."""
+    from scenarios.spec import record_spec
+
     spec = dataset_spec(task.sensor, task.sensor_site).with_overrides(key=task.key)
     return parquet_bytes(trial_table(record_spec(spec)))
 

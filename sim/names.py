@@ -29,6 +29,8 @@ SENSOR_POS = "imu_pos"
 # when asked, its sensors named like the chest's with the site's name in front.
 WAIST_IMU_SITE = "waist_imu"
 SITE_OF: dict[str, str] = {"chest": IMU_SITE, "waist": WAIST_IMU_SITE}
+RECORDING_SITES: tuple[str, ...] = ("chest", "waist", "both")
+"""``sim.recording.record``'s ``site``: the chest IMU (default), the waist IMU, or both."""
 
 
 def sensor_name(site: str, signal: str) -> str:

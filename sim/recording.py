@@ -39,6 +39,7 @@ from psm.contract import (  # noqa: F401 (METADATA_KEY: public here too, as befo
     write_table,
 )
 from psm.provenance import versions
+from sim import names as N
 from sim.bno055 import SensorConfig, config_to_dict, preset, simulate
 from sim.motions import SEGMENTS
 from sim.perturb import KINDS
@@ -86,9 +87,8 @@ def recording_metadata(trial: SimulatedTrial, sensor_config: SensorConfig, *,
     }
 
 
-RECORDING_SITES: tuple[str, ...] = ("chest", "waist", "both")
-"""``record``'s ``site``: the chest IMU (default), the waist IMU, or both (see the module
-docstring)."""
+RECORDING_SITES = N.RECORDING_SITES
+"""``record``'s ``site`` (``sim.names.RECORDING_SITES``; see the module docstring)."""
 
 WAIST_PREFIX = "waist_"
 """Prefix of the waist device's columns in a ``site="both"`` recording."""

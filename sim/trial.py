@@ -19,16 +19,15 @@ A perturbed trial is simulated twice from the same plan: once with its stumbles 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from psm.errors import OptionError
 from sim import names as N
 from sim.labels import LabelConfig, TrialLabels, no_labels, twin_labels
-from sim.motions import SEGMENTS, SPEEDS, MotionConfig, MotionPlan, SegmentSpan, plan_motion
-from sim.participants import PARTICIPANTS, Participant, get_participant
+from sim.motions import SEGMENTS, MotionConfig, MotionPlan, SegmentSpan, plan_motion
+from sim.participants import Participant, get_participant
 from sim.perturb import (
     NO_EVENT,
     Perturbation,
@@ -37,51 +36,10 @@ from sim.perturb import (
     body_mass_kg,
     draw_perturbations,
 )
-from sim.seeding import stream, trial_seed_sequence
+from sim.seeding import stream
+from sim.trial_key import TrialKey
 from sim.truth import ImuTruth
 from sim.world import Disturbance, World, build_model, check_sites, model_hash, settle
-
-
-@dataclass(frozen=True)
-class TrialKey:
-    """What identifies a trial. Validated on construction, with one-line errors.
-
-    Attributes:
-        participant: participant id (``sim.participants.PARTICIPANTS``).
-        speed: ``slow``, ``medium`` or ``fast``.
-        seed: base seed (>= 0) of the run or dataset.
-        trial: repetition index (>= 0) within (participant, speed).
-        perturb: inject stumbles (drawn from the seed) or not.
-    """
-
-    participant: str = "p1"
-    speed: str = "medium"
-    seed: int = 0
-    trial: int = 0
-    perturb: bool = False
-
-    def __post_init__(self) -> None:
-        if self.participant not in PARTICIPANTS:
-            raise OptionError(f"participant must be one of {', '.join(PARTICIPANTS)}; "
-                              f"got {self.participant!r}")
-        if self.speed not in SPEEDS:
-            raise OptionError(f"speed must be one of {', '.join(SPEEDS)}; got {self.speed!r}")
-        for name in ("seed", "trial"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-                raise OptionError(f"{name} must be a non-negative integer; got {value!r}")
-
-    def seed_sequence(self) -> np.random.SeedSequence:
-        return trial_seed_sequence(self.seed, participant=self.participant, speed=self.speed,
-                                   trial=self.trial)
-
-    def name(self) -> str:
-        """File-name stem, e.g. ``p1-fast-s0-t003-perturbed``."""
-        kind = "perturbed" if self.perturb else "clean"
-        return f"{self.participant}-{self.speed}-s{self.seed}-t{self.trial:03d}-{kind}"
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,6 @@ print(json.dumps({"code": code, "help": out.getvalue(), "heavy": heavy}))
 """
 
 STILL_HEAVY = {
-    "generate": "scenarios.dataset -> sim.recording -> sim.perturb (mujoco) and scipy; the "
-                "parser's --sensor-site choices come from sim.recording",
     "benchmark": "psm.default_map -> psm.orientation (numba); scenarios.pipeline and "
                  "scenarios.dataset -> sim.recording (mujoco)",
     "sweep": "scenarios.benchmark (numba, mujoco)",
