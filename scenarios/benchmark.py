@@ -82,12 +82,13 @@ from scenarios.evaluation import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.metric_figures import curve_figures
-from scenarios.pipeline import PSM_DETECTOR, EvaluationConfig, run_psm, simulate_and_record
+from scenarios.pipeline import PSM_DETECTOR, EvaluationConfig, run_psm
 from scenarios.seeds import EVALUATION_SEED, check_seed
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.trial import TrialKey
+from sim.recording import record
+from sim.trial import TrialKey, simulate_pair
 
 PAPER_TABLE_II: dict[str, dict[str, float]] = {
     "orientation": {"slow": 96.4, "medium": 91.0, "fast": 91.4},
@@ -229,9 +230,13 @@ def _base_name(name: str) -> str:
 
 
 def evaluate_pair(task: BenchTask) -> BenchResult:
-    """Simulate, record and score both runs of a trial (PSM first, then the baselines)."""
-    clean = simulate_and_record(task.clean, task.sensor)
-    perturbed = simulate_and_record(task.perturbed, task.sensor)
+    """Simulate, record and score both runs of a trial (PSM first, then the baselines). The
+    clean run is simulated once, as the perturbed run's twin (``sim.trial.simulate_pair``)."""
+    clean_trial, perturbed_trial = simulate_pair(task.perturbed)
+    if clean_trial.key != task.clean:
+        raise ValueError(f"{task.clean} is not the twin of {task.perturbed}")
+    clean = record(clean_trial, task.sensor)
+    perturbed = record(perturbed_trial, task.sensor)
     clean_dets, clean_scored = judge_recording(clean, task.calibration)
     pert_dets, pert_scored = judge_recording(perturbed, task.calibration)
     scores = [score_trial(clean.frame, clean.metadata, d.flags(), clean_scored, detector=d.name)

@@ -18,6 +18,7 @@ A perturbed trial is simulated twice from the same plan: once with its stumbles 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -182,10 +183,29 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None, *,
     runs are the same computation, so the branch is bit-identical to a perturbed run from t = 0
     (``tests/test_perturb.py``) and saves its unperturbed part.
     """
-    cfg = config or SimulationConfig()
+    return _simulate(key, config or SimulationConfig(), check_sites(sites), keep_twin=False)[0]
+
+
+def simulate_pair(key: TrialKey, config: SimulationConfig | None = None, *,
+                  sites=("chest",)) -> tuple[SimulatedTrial, SimulatedTrial]:
+    """``(simulate_trial(clean key), simulate_trial(perturbed key))`` of ``key``'s seed key, from
+    one simulation of the unperturbed motion: the perturbed trial's twin *is* the clean trial
+    (same seed key, same plan, no disturbance), so it is kept as that trial instead of being
+    simulated a second time. Both are bit-identical to their :func:`simulate_trial`
+    (``tests/test_perturb.py``)."""
+    clean, perturbed = dataclasses.replace(key, perturb=False), dataclasses.replace(key,
+                                                                                    perturb=True)
+    trial, twin = _simulate(perturbed, config or SimulationConfig(), check_sites(sites),
+                            keep_twin=True, twin_key=clean)
+    return twin, trial
+
+
+def _simulate(key: TrialKey, cfg: SimulationConfig, sites: tuple[str, ...], *, keep_twin: bool,
+              twin_key: TrialKey | None = None) -> tuple[SimulatedTrial, SimulatedTrial | None]:
+    """The trial ``key`` and, with ``keep_twin`` (``key`` perturbed), its twin as the trial
+    ``twin_key`` (the unperturbed key)."""
     participant = get_participant(key.participant)
     seq = key.seed_sequence()
-    sites = check_sites(sites)
     model = build_model(participant, sites)
     plan: MotionPlan = plan_motion(participant, key.speed, stream(seq, "motion"),
                                    dt=model.opt.timestep, config=cfg.motion)
@@ -194,6 +214,7 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None, *,
     twin_truth = None
     twin_warnings: dict[str, int] = {}
     twin_penetration = np.zeros(len(N.SUPPORT_SURFACES))
+    twin_trial = None
     world.reset()
     if key.perturb:
         perturbations = draw_perturbations(plan, cfg.perturbation, stream(seq, "perturb"),
@@ -202,11 +223,23 @@ def simulate_trial(key: TrialKey, config: SimulationConfig | None = None, *,
         branch = _run_world(world, None, checkpoint_at=hook.first_interval())
         twin_truth = world.truth()
         twin_warnings, twin_penetration = world.warnings(), world.max_penetration_m.copy()
+        if keep_twin:
+            twin_trial = _assemble(twin_key, participant, plan, world, sites, (), None,
+                                   {}, np.zeros(len(N.SUPPORT_SURFACES)), cfg)
         if branch is not None:
             world.restore(branch)
             _run_world(world, hook)
     else:
         _run_world(world, None)
+    return _assemble(key, participant, plan, world, sites, perturbations, twin_truth,
+                     twin_warnings, twin_penetration, cfg), twin_trial
+
+
+def _assemble(key: TrialKey, participant: Participant, plan: MotionPlan, world: World,
+              sites: tuple[str, ...], perturbations: tuple[Perturbation, ...],
+              twin_truth: ImuTruth | None, twin_warnings: dict[str, int],
+              twin_penetration: np.ndarray, cfg: SimulationConfig) -> SimulatedTrial:
+    """The :class:`SimulatedTrial` of ``world`` as simulated so far."""
     truth = world.truth()
     n = len(truth)
     segment_index = plan.segment_index(truth.t)
