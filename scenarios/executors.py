@@ -130,16 +130,39 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
 
 
 def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
+    """``workers`` processes work: this one (already started and warm) and ``workers - 1``
+    spawned ones. Tasks are handed out one at a time as a process becomes free, so the spawned
+    workers' start-up (imports, compiled-code cache) overlaps this process's first tasks instead
+    of delaying them, and a slow task never holds up a queue behind it."""
     # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on every OS.
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
+    spawned = min(workers, len(tasks)) - 1
+    todo = iter(enumerate(tasks))
+    pending: dict[Any, int] = {}
+    with ProcessPoolExecutor(max_workers=spawned, mp_context=ctx,
                              initializer=_exit_with_parent,
                              initargs=(os.getpid(),)) as pool:
-        pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+
+        def feed() -> None:
+            # one task running and one queued per spawned worker: no idle gap between tasks
+            while len(pending) < 2 * spawned:
+                item = next(todo, None)
+                if item is None:
+                    return
+                pending[pool.submit(fn, item[1])] = item[0]
+
+        def collect(timeout: float | None) -> None:
+            finished, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
             for fut in sorted(finished, key=pending.__getitem__):
                 done(pending.pop(fut), fut.result())
+
+        feed()
+        for i, task in todo:  # this process takes the next task whenever it is free
+            done(i, fn(task))
+            collect(timeout=0)
+            feed()
+        while pending:
+            collect(timeout=None)
 
 
 def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:

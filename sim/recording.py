@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -27,6 +28,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from numba import njit
 from scipy.spatial.transform import Rotation
 
 from psm.contract import (  # noqa: F401 (METADATA_KEY: public here too, as before)
@@ -34,14 +36,14 @@ from psm.contract import (  # noqa: F401 (METADATA_KEY: public here too, as befo
     RECORDING_FIELDS,
     annotate,
     read_metadata,
-    tilt_array,
+    tilt_rad,
     with_metadata,
     write_table,
 )
 from psm.provenance import versions
 from sim.bno055 import SensorConfig, config_to_dict, preset, simulate
 from sim.motions import SEGMENTS
-from sim.perturb import KINDS
+from sim.perturb import KINDS, NO_EVENT
 from sim.seeding import stream
 from sim.trial import SimulatedTrial
 
@@ -123,21 +125,25 @@ def record(trial: SimulatedTrial, sensor_config: SensorConfig | str = "bno055", 
     config = preset(sensor_config) if isinstance(sensor_config, str) else sensor_config
     rng = stream(trial.key.seed_sequence(), "sensor") if rng is None else rng
     device_site = "waist" if site == "waist" else "chest"
-    frame, samples = _device_frame(trial, trial.site_truth(device_site), config, rng)
-    idx = samples.truth_index
-    frame["segment"] = pd.Categorical(trial.segment_names(idx), categories=SEGMENTS)
-    frame["event"] = pd.Categorical(trial.event_names(idx), categories=EVENT_CATEGORIES)
     labels = trial.labels
-    frame["unsafe_orientation"] = labels.unsafe_orientation[idx]
-    frame["unsafe_velocity"] = labels.unsafe_velocity[idx]
-    frame["unsafe"] = labels.unsafe[idx]
+
+    def label_columns(idx: np.ndarray) -> dict[str, object]:
+        return {"segment": pd.Categorical.from_codes(trial.segment_index[idx],
+                                                     categories=SEGMENTS),
+                "event": pd.Categorical.from_codes(_event_codes(trial)[idx],
+                                                   categories=EVENT_CATEGORIES),
+                "unsafe_orientation": labels.unsafe_orientation[idx],
+                "unsafe_velocity": labels.unsafe_velocity[idx],
+                "unsafe": labels.unsafe[idx]}
+
+    frame, samples = _device_frame(trial.site_truth(device_site), config, rng, label_columns)
     metadata = recording_metadata(trial, config, sensor_preset=name)
     metadata["packets_sent"] = int(samples.packets_sent)
     metadata["device_rate_hz"] = float(samples.device_rate_hz)
     if site != "chest":  # (chest recordings keep their earlier bytes: no key added)
         metadata["sensor_site"] = site
     if site == "both":
-        waist, waist_samples = _device_frame(trial, trial.site_truth("waist"), config,
+        waist, waist_samples = _device_frame(trial.site_truth("waist"), config,
                                              stream(trial.key.seed_sequence(), WAIST_STREAM))
         frame = _merge_last_received(frame, waist)
         metadata["waist_packets_sent"] = int(waist_samples.packets_sent)
@@ -154,27 +160,54 @@ def _merge_last_received(frame: pd.DataFrame, waist: pd.DataFrame) -> pd.DataFra
     return pd.concat([frame.reset_index(drop=True), taken], axis=1)
 
 
-def _device_frame(trial: SimulatedTrial, truth, config: SensorConfig,
-                  rng: np.random.Generator) -> tuple[pd.DataFrame, object]:
-    """The measured and ``true_*`` columns of one BNO055 on ``truth`` (one IMU site's)."""
+def _event_codes(trial: SimulatedTrial) -> np.ndarray:
+    """(N,) int, per truth sample the code in :data:`EVENT_CATEGORIES` of the stumble acting
+    then (0: ``"none"``): the codes of ``trial.event_names()`` without the strings."""
+    kinds = np.array([EVENT_CATEGORIES.index(p.kind) for p in trial.perturbations] + [0],
+                     dtype=np.int64)
+    ev = trial.event_index
+    return kinds[np.where(ev == NO_EVENT, len(trial.perturbations), ev)]
+
+
+_tilt_rad = njit(cache=True)(tilt_rad)  # psm.contract.tilt_rad compiled (same libm calls)
+
+
+@njit(cache=True)
+def _tilt_rows(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """(N,) rad, ``psm.contract.tilt_array`` (the same formula, per row, compiled)."""
+    out = np.empty(roll.shape[0])
+    for i in range(roll.shape[0]):
+        out[i] = _tilt_rad(roll[i], pitch[i])
+    return out
+
+
+def _device_frame(truth, config: SensorConfig, rng: np.random.Generator,
+                  extra: Callable[[np.ndarray], dict] | None = None
+                  ) -> tuple[pd.DataFrame, object]:
+    """The measured and ``true_*`` columns of one BNO055 on ``truth`` (one IMU site's), then
+    the columns ``extra(truth_index)`` (if given); the frame is built once, from whole
+    columns."""
     samples = simulate(truth, config, rng)
     idx = samples.truth_index
-    frame = samples.to_frame(with_true_mag=False)
-    frame["t_sample"] = truth.t[idx]
+    columns: dict[str, object] = {"t_sample": truth.t[idx]}
     quat = truth.quat_ws[idx]
     for i, c in enumerate("wxyz"):
-        frame[f"true_q{c}"] = quat[:, i]
+        columns[f"true_q{c}"] = quat[:, i]
     yaw_pitch_roll = Rotation.from_quat(quat, scalar_first=True).as_euler("ZYX")
-    frame["true_roll"] = yaw_pitch_roll[:, 2]
-    frame["true_pitch"] = yaw_pitch_roll[:, 1]
-    frame["true_yaw"] = yaw_pitch_roll[:, 0]
+    roll, pitch = yaw_pitch_roll[:, 2], yaw_pitch_roll[:, 1]
+    columns["true_roll"] = roll
+    columns["true_pitch"] = pitch
+    columns["true_yaw"] = yaw_pitch_roll[:, 0]
     for group, values in (("gyr", truth.gyr[idx]), ("acc", truth.acc[idx]),
                           ("mag", samples.true_mag)):
         for i, axis in enumerate("xyz"):
-            frame[f"true_{group}_{axis}"] = values[:, i]
-    frame["true_theta_g"] = tilt_array(frame["true_roll"].to_numpy(),
-                                       frame["true_pitch"].to_numpy())
-    return frame, samples
+            columns[f"true_{group}_{axis}"] = values[:, i]
+    columns["true_theta_g"] = _tilt_rows(np.ascontiguousarray(roll),
+                                         np.ascontiguousarray(pitch))
+    if extra is not None:
+        columns.update(extra(idx))
+    measured = samples.to_frame(with_true_mag=False)
+    return pd.concat([measured, pd.DataFrame(columns, index=measured.index)], axis=1), samples
 
 
 def recording_table(recording: Recording) -> pa.Table:
