@@ -254,10 +254,14 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cold", action="store_true",
                         help="also time a first run with an empty numba cache against a warm "
                              "one (two subprocesses of scenarios.run, about 30 s)")
+    parser.add_argument("--many-trials", type=int, default=1, metavar="N",
+                        help="trials per participant and speed of the many-trials rows (1 vs "
+                             "2 workers, pool vs Dask, memory per worker; 0: skip; default 1)")
     add_common_options(parser, progress=True)
     args = parser.parse_args(argv)
-    if args.repeats < 1 or args.bench_trials < 1:
-        print("error: --repeats and --bench-trials must be positive integers", file=sys.stderr)
+    if args.repeats < 1 or args.bench_trials < 1 or args.many_trials < 0:
+        print("error: --repeats and --bench-trials must be positive integers, --many-trials "
+              ">= 0", file=sys.stderr)
         return 2
     key = TrialKey(participant=args.participant, speed=args.speed, seed=0, trial=0)
     pkey = TrialKey(participant=args.participant, speed=args.speed, seed=0, trial=0,
@@ -362,7 +366,121 @@ def _main(argv: list[str] | None = None) -> int:
         print(f"  {name:<{w}}  {value:>{v}}  {note}")
     print("  (tracemalloc counts Python allocations only; the 4x recording itself is held "
           "outside the measured interval)")
+    if args.many_trials:
+        print_rows(many_trials_rows(args.many_trials))
     return 0
+
+
+# ----- many trials: 2 workers against 1, the local pool against Dask, memory per worker -----
+
+MANY_TRIALS_PARTICIPANTS: tuple[str, ...] = tuple(PARTICIPANTS)
+"""Participants of the many-trials benchmark (every one: each worker builds every model)."""
+
+
+def process_memory_mb() -> dict[str, float]:
+    """MB of this process now: resident (``rss``), unique to it (``uss``: what ending it frees)
+    and proportional (``pss``: shared pages split between the processes sharing them)."""
+    import psutil
+
+    info = psutil.Process().memory_full_info()
+    return {k: getattr(info, k) / 1e6 for k in ("rss", "uss", "pss")}
+
+
+def imports_memory(_: object = None) -> dict[str, float | str]:
+    """In a fresh worker: :func:`process_memory_mb` after importing what a benchmark task needs
+    (nothing run), and where the package was imported from."""
+    import scenarios.benchmark
+
+    return {**process_memory_mb(), "pid": os.getpid(), "module": scenarios.benchmark.__file__}
+
+
+def pair_memory(task) -> dict[str, float | str]:
+    """``scenarios.benchmark.evaluate_pair(task)``, then :func:`process_memory_mb` of the
+    process that ran it, its pid and where the package was imported from."""
+    import scenarios.benchmark
+
+    scenarios.benchmark.evaluate_pair(task)
+    return {**process_memory_mb(), "pid": os.getpid(), "module": scenarios.benchmark.__file__}
+
+
+def many_trials_rows(trials: int, rounds: int = 2) -> list[tuple[str, str, str]]:
+    """The many-trials rows of the bench: ``scenarios.benchmark.run_benchmark`` of every
+    participant and speed, ``trials`` each (clean and perturbed), on 1 worker, on 2 (this
+    process and one spawned worker, ``scenarios.executors``) and on a Dask ``LocalCluster`` of 2
+    single-threaded worker processes; ``rounds`` rounds in alternating order (1, 2, Dask, then
+    Dask, 2, 1, ...) so that the ratios are taken in the same minutes; and the memory of a
+    worker (after its imports alone, and after two trial pairs)."""
+    from distributed import LocalCluster
+
+    from scenarios.executors import run_tasks
+
+    cfg = BenchmarkConfig(participants=MANY_TRIALS_PARTICIPANTS, trials=trials)
+    keys = cfg.keys()
+    pairs = len(keys) // 2
+    seconds: dict[str, list[float]] = {"1": [], "2": [], "dask": []}
+    load: list[float] = []
+    t0 = time.perf_counter()
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    cluster_start = time.perf_counter() - t0
+    try:
+        executors = {"1": ExecutorConfig(workers=1), "2": ExecutorConfig(workers=2),
+                     "dask": ExecutorConfig(scheduler=cluster.scheduler_address)}
+        for r in range(rounds):
+            for name in (list(executors) if r % 2 == 0 else list(executors)[::-1]):
+                load.append(os.getloadavg()[0])
+                t0 = time.perf_counter()
+                run_benchmark(cfg, executors[name], progress=False)
+                seconds[name].append(time.perf_counter() - t0)
+        from distributed import Client
+
+        with Client(cluster.scheduler_address) as client:
+            dask_mem = list(client.run(process_memory_mb).values())
+    finally:
+        cluster.close()
+    from scenarios.benchmark import BenchTask
+
+    tasks = [BenchTask(c, p, cfg.sensor) for c, p in zip(keys[:4:2], keys[1:4:2], strict=True)]
+    fresh = next(m for m in run_tasks(imports_memory, [None, None],
+                                      executor=ExecutorConfig(workers=2))
+                 if m["pid"] != os.getpid())
+    worked = run_tasks(pair_memory, tasks, executor=ExecutorConfig(workers=2))
+    spawned = [m for m in worked if m["pid"] != os.getpid()]
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    foreign = [m["module"] for m in (fresh, *worked) if not str(m["module"]).startswith(here)]
+    t1, t2, td = (min(seconds[k]) for k in ("1", "2", "dask"))
+    eff = [a / (2 * b) for a, b in zip(seconds["1"], seconds["2"], strict=True)]
+    dask_ratio = [d / b for d, b in zip(seconds["dask"], seconds["2"], strict=True)]
+    w = spawned[0] if spawned else worked[-1]
+    rows = [
+        (f"many trials: benchmark of {2 * pairs} trials, 1 worker", f"{t1:.1f} s",
+         "best of " + ", ".join(f"{x:.1f}" for x in seconds["1"]) + " s; load average "
+         + ", ".join(f"{x:.2f}" for x in load)),
+        ("many trials: 2 workers (this process + 1 spawned)", f"{t2:.1f} s",
+         "efficiency t1 / (2 t2): " + ", ".join(f"{100 * e:.0f} %" for e in eff)
+         + " per round (target >= 80 %)"),
+        ("many trials: Dask LocalCluster, 2 worker processes", f"{td:.1f} s",
+         "time / 2-worker pool: " + ", ".join(f"{x:.2f}" for x in dask_ratio)
+         + f" per round (target <= 1.10); the cluster's own start: {cluster_start:.1f} s"),
+        ("memory of a worker after its imports (no work)", f"{fresh['uss']:.0f} MB unique",
+         f"resident {fresh['rss']:.0f} MB, proportional {fresh['pss']:.0f} MB"),
+        ("memory of a worker after two trial pairs", f"{w['uss']:.0f} MB unique",
+         f"resident {w['rss']:.0f} MB, proportional {w['pss']:.0f} MB; a Dask worker "
+         f"after the benchmarks: {max(m['uss'] for m in dask_mem):.0f} MB unique, "
+         f"{max(m['rss'] for m in dask_mem):.0f} MB resident"),
+    ]
+    if foreign:
+        rows.append(("WARNING: workers imported the package from elsewhere", foreign[0],
+                     "their timings are of that code"))
+    return rows
+
+
+def print_rows(rows: list[tuple[str, str, str]]) -> None:
+    """The bench's rows as aligned columns."""
+    w = max(len(r[0]) for r in rows)
+    v = max(len(r[1]) for r in rows)
+    for name, value, note in rows:
+        print(f"  {name:<{w}}  {value:>{v}}  {note}")
 
 
 if __name__ == "__main__":

@@ -358,15 +358,23 @@ def collect_evidence(frame: pd.DataFrame, metadata: dict, detector: ScoredDetect
     windows = stumble_windows(metadata)
     empty = np.zeros(0)
     scores, labels, lo, hi, peaks, twin = {}, {}, {}, {}, {}, {}
+    done: dict[int, str] = {}  # id of a score array -> the constraint it was evaluated for
+    t_scored = t[s]
     for q, (_, label) in CONSTRAINTS.items():
+        labels[q] = frame[label].to_numpy(dtype=bool)[s]
+        same = done.get(id(detector.scores[q]))
+        if same is not None:  # one score for both constraints (baselines): shared, not copied
+            scores[q], lo[q], hi[q] = scores[same], lo[same], hi[same]
+            peaks[q], twin[q] = peaks[same], twin[same]
+            continue
         x = np.asarray(detector.scores[q], dtype=float)
         if len(x) != len(t):
             raise ValueError(f"{detector.name} {q} score has {len(x)} frames, the recording "
                              f"{len(t)}")
+        done[id(detector.scores[q])] = q
         scores[q] = x[s]
-        labels[q] = frame[label].to_numpy(dtype=bool)[s]
         lo[q], hi[q] = (empty, empty) if perturbed else episode_intervals(
-            t[s], x[s], merge_gap_s=MERGE_GAP_S)
+            t_scored, scores[q], merge_gap_s=MERGE_GAP_S)
         peaks[q] = window_peaks(t, x, s, windows)
         twin[q] = window_peaks(t, x, s, twin_windows) if twin_windows else empty
     hours = 0.0 if perturbed or s.sum() < 2 else float(t[s][-1] - t[s][0]) / 3600.0

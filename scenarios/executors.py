@@ -131,38 +131,57 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
 
 def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
     """``workers`` processes work: this one (already started and warm) and ``workers - 1``
-    spawned ones. Tasks are handed out one at a time as a process becomes free, so the spawned
-    workers' start-up (imports, compiled-code cache) overlaps this process's first tasks instead
-    of delaying them, and a slow task never holds up a queue behind it."""
+    spawned ones. A task is handed out when a process is free (a spawned worker's next task is
+    submitted the moment its last one finishes), so the spawned workers' start-up (imports,
+    compiled-code cache) overlaps this process's first tasks instead of delaying them, and no
+    task waits in a queue behind a busy process at the end."""
     # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on every OS.
     ctx = multiprocessing.get_context("spawn")
     spawned = min(workers, len(tasks)) - 1
     todo = iter(enumerate(tasks))
-    pending: dict[Any, int] = {}
+    lock = threading.Lock()  # ``todo`` and ``futures`` are shared with the pool's thread
+    futures: dict[Any, int] = {}
+    failed: list[BaseException] = []
+
+    def take() -> tuple[int, Any] | None:
+        with lock:
+            return None if failed else next(todo, None)
+
     with ProcessPoolExecutor(max_workers=spawned, mp_context=ctx,
                              initializer=_exit_with_parent,
                              initargs=(os.getpid(),)) as pool:
 
-        def feed() -> None:
-            # one task running and one queued per spawned worker: no idle gap between tasks
-            while len(pending) < 2 * spawned:
-                item = next(todo, None)
-                if item is None:
-                    return
-                pending[pool.submit(fn, item[1])] = item[0]
+        def submit_next(finished=None) -> None:
+            if finished is not None and finished.exception() is not None:
+                with lock:
+                    failed.append(finished.exception())
+            item = take()
+            if item is not None:
+                fut = pool.submit(fn, item[1])
+                with lock:
+                    futures[fut] = item[0]
+                fut.add_done_callback(submit_next)
 
-        def collect(timeout: float | None) -> None:
-            finished, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-            for fut in sorted(finished, key=pending.__getitem__):
-                done(pending.pop(fut), fut.result())
+        def collect(block: bool) -> None:
+            with lock:
+                current = list(futures)
+            finished = [f for f in current if f.done()] if not block else \
+                wait(current, return_when=FIRST_COMPLETED)[0]
+            for fut in sorted(finished, key=futures.__getitem__):
+                with lock:
+                    i = futures.pop(fut)
+                done(i, fut.result())
 
-        feed()
-        for i, task in todo:  # this process takes the next task whenever it is free
-            done(i, fn(task))
-            collect(timeout=0)
-            feed()
-        while pending:
-            collect(timeout=None)
+        for _ in range(spawned):
+            submit_next()
+        while (item := take()) is not None:  # this process takes the next task when free
+            done(item[0], fn(item[1]))
+            collect(block=False)
+        while True:
+            with lock:
+                if not futures:
+                    break
+            collect(block=True)
 
 
 def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:
