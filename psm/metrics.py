@@ -182,13 +182,36 @@ def roc_auc(score: np.ndarray, positive: np.ndarray) -> float | None:
     n_pos, n_neg = int(y.sum()), int((~y).sum())
     if n_pos == 0 or n_neg == 0:
         return None
+    return roc_auc_and_curve(s, y)[0]
+
+
+def roc_auc_and_curve(score: np.ndarray, positive: np.ndarray
+                      ) -> tuple[float | None, tuple[np.ndarray, np.ndarray] | None]:
+    """(:func:`roc_auc`, :func:`roc_curve`) of the same frames from one sort of the scores;
+    (None, None) when either class is empty. The same numbers bit for bit: the average ranks
+    are exact halves (whatever computes them), summed in frame order, and the curve's counts
+    are integers."""
+    _check_same_length(score=score, positive=positive)
+    s = np.asarray(score, dtype=float)
+    y = np.asarray(positive, dtype=bool)
+    n_pos, n_neg = int(y.sum()), int((~y).sum())
+    if n_pos == 0 or n_neg == 0:
+        return None, None
     if not np.isfinite(s).all():
         raise ValueError("score must be finite")
-    from scipy.stats import rankdata
-
-    ranks = rankdata(s)  # average ranks: ties share half
+    order = np.argsort(s, kind="stable")
+    s_sorted, y_sorted = s[order], y[order]
+    start = np.flatnonzero(np.r_[True, s_sorted[1:] != s_sorted[:-1]])  # each tie group's
+    end = np.r_[start[1:], s.size]                                      # [start, end)
+    ranks = np.empty(s.size)
+    ranks[order] = np.repeat(0.5 * (start + end + 1), end - start)  # average 1-based ranks
     u = float(ranks[y].sum()) - n_pos * (n_pos + 1) / 2.0
-    return u / (n_pos * n_neg)
+    # flagging score >= the group's value, from the highest group down: the positives and
+    # negatives at or above each group = all minus those below its start
+    pos_below = np.r_[0, np.cumsum(y_sorted)][start]
+    neg_below = start - pos_below
+    tp, fp = (n_pos - pos_below)[::-1], (n_neg - neg_below)[::-1]
+    return u / (n_pos * n_neg), (np.r_[0.0, fp / n_neg], np.r_[0.0, tp / n_pos])
 
 
 def roc_curve(score: np.ndarray, positive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -44,8 +44,7 @@ from psm.metrics import (
     false_alarms_per_hour,
     frame_scores,
     pooled_rates,
-    roc_auc,
-    roc_curve,
+    roc_auc_and_curve,
     window_peaks,
 )
 from scenarios.baselines import SCORED_BASELINES, BaselineConfig
@@ -423,8 +422,9 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
     fa = float(episodes_at(lo, hi, [threshold])[0] / hours) if hours > 0 else None
     fa_low = (float(episodes_at(lo, hi, [low_threshold])[0] / hours)
               if hours > 0 and low_threshold is not None else None)
+    auc, roc = roc_auc_and_curve(score, label)
     metrics = {
-        "auc": roc_auc(score, label), "threshold": float(threshold),
+        "auc": auc, "threshold": float(threshold),
         "low_threshold": None if low_threshold is None else float(low_threshold),
         "sensitivity": sens, "specificity": spec, "balanced_accuracy": bal,
         "fa_per_hour": fa, "fa_per_hour_low": fa_low,
@@ -442,7 +442,6 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
         metrics.update(detection_at_budget=det, chance_at_budget=chance,
                        threshold_at_budget=tau if np.isfinite(tau) else None,
                        area_to_budget=curve.area(budget))
-    roc = roc_curve(score, label) if metrics["auc"] is not None else None
     return PooledScore(metrics, curve, roc)
 
 

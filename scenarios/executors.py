@@ -15,6 +15,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -156,11 +157,17 @@ def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None
                 with lock:
                     failed.append(finished.exception())
             item = take()
-            if item is not None:
+            if item is None:
+                return
+            try:
                 fut = pool.submit(fn, item[1])
+            except (RuntimeError, BrokenProcessPool) as exc:  # shutting down after a failure
                 with lock:
-                    futures[fut] = item[0]
-                fut.add_done_callback(submit_next)
+                    failed.append(exc)
+                return
+            with lock:
+                futures[fut] = item[0]
+            fut.add_done_callback(submit_next)
 
         def collect(block: bool) -> None:
             with lock:
@@ -172,16 +179,21 @@ def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None
                     i = futures.pop(fut)
                 done(i, fut.result())
 
-        for _ in range(spawned):
-            submit_next()
-        while (item := take()) is not None:  # this process takes the next task when free
-            done(item[0], fn(item[1]))
-            collect(block=False)
-        while True:
-            with lock:
-                if not futures:
-                    break
-            collect(block=True)
+        try:
+            for _ in range(spawned):
+                submit_next()
+            while (item := take()) is not None:  # this process takes the next task when free
+                done(item[0], fn(item[1]))
+                collect(block=False)
+            while True:
+                with lock:
+                    if not futures:
+                        break
+                collect(block=True)
+        except BaseException as exc:
+            with lock:  # hand out nothing more; the pool finishes what is running
+                failed.append(exc)
+            raise
 
 
 def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:
