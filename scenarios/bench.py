@@ -410,9 +410,12 @@ def many_trials_rows(trials: int, rounds: int = 2) -> list[tuple[str, str, str]]
     single-threaded worker processes; ``rounds`` rounds in alternating order (1, 2, Dask, then
     Dask, 2, 1, ...) so that the ratios are taken in the same minutes; and the memory of a
     worker (after its imports alone, and after two trial pairs)."""
-    from distributed import LocalCluster
-
     from scenarios.executors import run_tasks
+
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - the cluster extra is not installed
+        Client = LocalCluster = None
 
     cfg = BenchmarkConfig(participants=MANY_TRIALS_PARTICIPANTS, trials=trials)
     keys = cfg.keys()
@@ -420,24 +423,26 @@ def many_trials_rows(trials: int, rounds: int = 2) -> list[tuple[str, str, str]]
     seconds: dict[str, list[float]] = {"1": [], "2": [], "dask": []}
     load: list[float] = []
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    cluster = None if LocalCluster is None else LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
     cluster_start = time.perf_counter() - t0
+    dask_mem: list[dict[str, float]] = []
     try:
-        executors = {"1": ExecutorConfig(workers=1), "2": ExecutorConfig(workers=2),
-                     "dask": ExecutorConfig(scheduler=cluster.scheduler_address)}
+        executors = {"1": ExecutorConfig(workers=1), "2": ExecutorConfig(workers=2)}
+        if cluster is not None:
+            executors["dask"] = ExecutorConfig(scheduler=cluster.scheduler_address)
         for r in range(rounds):
             for name in (list(executors) if r % 2 == 0 else list(executors)[::-1]):
                 load.append(os.getloadavg()[0])
                 t0 = time.perf_counter()
                 run_benchmark(cfg, executors[name], progress=False)
                 seconds[name].append(time.perf_counter() - t0)
-        from distributed import Client
-
-        with Client(cluster.scheduler_address) as client:
-            dask_mem = list(client.run(process_memory_mb).values())
+        if cluster is not None:
+            with Client(cluster.scheduler_address) as client:
+                dask_mem = list(client.run(process_memory_mb).values())
     finally:
-        cluster.close()
+        if cluster is not None:
+            cluster.close()
     from scenarios.benchmark import BenchTask
 
     tasks = [BenchTask(c, p, cfg.sensor) for c, p in zip(keys[:4:2], keys[1:4:2], strict=True)]
@@ -448,9 +453,9 @@ def many_trials_rows(trials: int, rounds: int = 2) -> list[tuple[str, str, str]]
     spawned = [m for m in worked if m["pid"] != os.getpid()]
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     foreign = [m["module"] for m in (fresh, *worked) if not str(m["module"]).startswith(here)]
-    t1, t2, td = (min(seconds[k]) for k in ("1", "2", "dask"))
+    t1, t2 = min(seconds["1"]), min(seconds["2"])
     eff = [a / (2 * b) for a, b in zip(seconds["1"], seconds["2"], strict=True)]
-    dask_ratio = [d / b for d, b in zip(seconds["dask"], seconds["2"], strict=True)]
+    dask_ratio = [d / b for d, b in zip(seconds["dask"], seconds["2"], strict=False)]
     w = spawned[0] if spawned else worked[-1]
     rows = [
         (f"many trials: benchmark of {2 * pairs} trials, 1 worker", f"{t1:.1f} s",
@@ -459,15 +464,18 @@ def many_trials_rows(trials: int, rounds: int = 2) -> list[tuple[str, str, str]]
         ("many trials: 2 workers (this process + 1 spawned)", f"{t2:.1f} s",
          "efficiency t1 / (2 t2): " + ", ".join(f"{100 * e:.0f} %" for e in eff)
          + " per round (target >= 80 %)"),
-        ("many trials: Dask LocalCluster, 2 worker processes", f"{td:.1f} s",
+        ("many trials: Dask LocalCluster, 2 worker processes",
+         f"{min(seconds['dask']):.1f} s" if dask_mem else "not run",
          "time / 2-worker pool: " + ", ".join(f"{x:.2f}" for x in dask_ratio)
-         + f" per round (target <= 1.10); the cluster's own start: {cluster_start:.1f} s"),
+         + f" per round (target <= 1.10); the cluster's own start: {cluster_start:.1f} s"
+         if dask_mem else "dask.distributed is not installed (pip install "
+         "'psm-testbed[cluster]')"),
         ("memory of a worker after its imports (no work)", f"{fresh['uss']:.0f} MB unique",
          f"resident {fresh['rss']:.0f} MB, proportional {fresh['pss']:.0f} MB"),
         ("memory of a worker after two trial pairs", f"{w['uss']:.0f} MB unique",
-         f"resident {w['rss']:.0f} MB, proportional {w['pss']:.0f} MB; a Dask worker "
-         f"after the benchmarks: {max(m['uss'] for m in dask_mem):.0f} MB unique, "
-         f"{max(m['rss'] for m in dask_mem):.0f} MB resident"),
+         f"resident {w['rss']:.0f} MB, proportional {w['pss']:.0f} MB"
+         + (f"; a Dask worker after the benchmarks: {max(m['uss'] for m in dask_mem):.0f} MB "
+            f"unique, {max(m['rss'] for m in dask_mem):.0f} MB resident" if dask_mem else "")),
     ]
     if foreign:
         rows.append(("WARNING: workers imported the package from elsewhere", foreign[0],
