@@ -8,6 +8,7 @@ can write results as they arrive (and a run that is killed keeps everything fini
 
 from __future__ import annotations
 
+import importlib
 import logging
 import multiprocessing
 import os
@@ -130,6 +131,11 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _import_module(name: str) -> None:
+    """Worker start-up probe: import ``name`` (the task function's module)."""
+    importlib.import_module(name)
+
+
 def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
     """``workers`` processes work: this one (already started and warm) and ``workers - 1``
     spawned ones. A task is handed out when a process is free (a spawned worker's next task is
@@ -179,9 +185,18 @@ def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None
                     i = futures.pop(fut)
                 done(i, fut.result())
 
+        def start_chain(probe) -> None:
+            # a worker's first task is handed out once it has imported ``fn``'s module, so that
+            # no task waits on a worker's start-up while this process could have done it
+            if probe.exception() is not None:
+                with lock:
+                    failed.append(probe.exception())
+                return
+            submit_next()
+
         try:
             for _ in range(spawned):
-                submit_next()
+                pool.submit(_import_module, fn.__module__).add_done_callback(start_chain)
             while (item := take()) is not None:  # this process takes the next task when free
                 done(item[0], fn(item[1]))
                 collect(block=False)
@@ -190,6 +205,8 @@ def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None
                     if not futures:
                         break
                 collect(block=True)
+            if failed:  # a worker could not start (e.g. import ``fn``'s module)
+                raise failed[0]
         except BaseException as exc:
             with lock:  # hand out nothing more; the pool finishes what is running
                 failed.append(exc)
