@@ -192,7 +192,7 @@ def simulate_pair(key: TrialKey, config: SimulationConfig | None = None, *,
     one simulation of the unperturbed motion: the perturbed trial's twin *is* the clean trial
     (same seed key, same plan, no disturbance), so it is kept as that trial instead of being
     simulated a second time. Both are bit-identical to their :func:`simulate_trial`
-    (``tests/test_perturb.py``)."""
+    (``tests/test_throughput.py``)."""
     clean, perturbed = dataclasses.replace(key, perturb=False), dataclasses.replace(key,
                                                                                     perturb=True)
     trial, twin = _simulate(perturbed, config or SimulationConfig(), check_sites(sites),
