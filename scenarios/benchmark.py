@@ -85,7 +85,7 @@ from scenarios.spec import (
     TrialSpec,
     calibration_thresholds,
     judge,
-    run_trial,
+    run_pair,
 )
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
@@ -208,11 +208,13 @@ def _base_name(name: str) -> str:
 
 
 def evaluate_pair(task: BenchTask) -> BenchResult:
-    """Run both trials of a pair (``scenarios.spec.run_trial`` of :func:`benchmark_spec`) and
-    collect their scores (PSM first, then the baselines), the twin events and the evidence."""
+    """Run both trials of a pair (``scenarios.spec.run_pair`` of :func:`benchmark_spec`: the clean
+    trial simulated once, as the perturbed one's twin) and collect their scores (PSM first, then
+    the baselines), the twin events and the evidence."""
     base = benchmark_spec(task.sensor, task.calibration)
-    clean = run_trial(base.with_overrides(key=task.clean))
-    pert = run_trial(base.with_overrides(key=task.perturbed))
+    clean, pert = run_pair(base.with_overrides(key=task.perturbed))
+    if clean.spec.key != task.clean:
+        raise ValueError(f"{task.clean} is not the twin of {task.perturbed}")
     crec, prec = clean.recording, pert.recording
     scores = [*clean.scores, *pert.scores]
     at_stumbles = {**crec.metadata, "perturbations": prec.metadata["perturbations"]}

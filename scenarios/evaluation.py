@@ -44,8 +44,7 @@ from psm.metrics import (
     false_alarms_per_hour,
     frame_scores,
     pooled_rates,
-    roc_auc,
-    roc_curve,
+    roc_auc_and_curve,
     window_peaks,
 )
 from scenarios.baselines import SCORED_BASELINES, BaselineConfig
@@ -358,15 +357,23 @@ def collect_evidence(frame: pd.DataFrame, metadata: dict, detector: ScoredDetect
     windows = stumble_windows(metadata)
     empty = np.zeros(0)
     scores, labels, lo, hi, peaks, twin = {}, {}, {}, {}, {}, {}
+    done: dict[int, str] = {}  # id of a score array -> the constraint it was evaluated for
+    t_scored = t[s]
     for q, (_, label) in CONSTRAINTS.items():
+        labels[q] = frame[label].to_numpy(dtype=bool)[s]
+        same = done.get(id(detector.scores[q]))
+        if same is not None:  # one score for both constraints (baselines): shared, not copied
+            scores[q], lo[q], hi[q] = scores[same], lo[same], hi[same]
+            peaks[q], twin[q] = peaks[same], twin[same]
+            continue
         x = np.asarray(detector.scores[q], dtype=float)
         if len(x) != len(t):
             raise ValueError(f"{detector.name} {q} score has {len(x)} frames, the recording "
                              f"{len(t)}")
+        done[id(detector.scores[q])] = q
         scores[q] = x[s]
-        labels[q] = frame[label].to_numpy(dtype=bool)[s]
         lo[q], hi[q] = (empty, empty) if perturbed else episode_intervals(
-            t[s], x[s], merge_gap_s=MERGE_GAP_S)
+            t_scored, scores[q], merge_gap_s=MERGE_GAP_S)
         peaks[q] = window_peaks(t, x, s, windows)
         twin[q] = window_peaks(t, x, s, twin_windows) if twin_windows else empty
     hours = 0.0 if perturbed or s.sum() < 2 else float(t[s][-1] - t[s][0]) / 3600.0
@@ -415,8 +422,9 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
     fa = float(episodes_at(lo, hi, [threshold])[0] / hours) if hours > 0 else None
     fa_low = (float(episodes_at(lo, hi, [low_threshold])[0] / hours)
               if hours > 0 and low_threshold is not None else None)
+    auc, roc = roc_auc_and_curve(score, label)
     metrics = {
-        "auc": roc_auc(score, label), "threshold": float(threshold),
+        "auc": auc, "threshold": float(threshold),
         "low_threshold": None if low_threshold is None else float(low_threshold),
         "sensitivity": sens, "specificity": spec, "balanced_accuracy": bal,
         "fa_per_hour": fa, "fa_per_hour_low": fa_low,
@@ -434,7 +442,6 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
         metrics.update(detection_at_budget=det, chance_at_budget=chance,
                        threshold_at_budget=tau if np.isfinite(tau) else None,
                        area_to_budget=curve.area(budget))
-    roc = roc_curve(score, label) if metrics["auc"] is not None else None
     return PooledScore(metrics, curve, roc)
 
 

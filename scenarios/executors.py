@@ -8,6 +8,7 @@ can write results as they arrive (and a run that is killed keeps everything fini
 
 from __future__ import annotations
 
+import importlib
 import logging
 import multiprocessing
 import os
@@ -15,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -129,17 +131,86 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _import_module(name: str) -> None:
+    """Worker start-up probe: import ``name`` (the task function's module)."""
+    importlib.import_module(name)
+
+
 def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
+    """``workers`` processes work: this one (already started and warm) and ``workers - 1``
+    spawned ones. A task is handed out when a process is free (a spawned worker's next task is
+    submitted the moment its last one finishes), so the spawned workers' start-up (imports,
+    compiled-code cache) overlaps this process's first tasks instead of delaying them, and no
+    task waits in a queue behind a busy process at the end."""
     # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on every OS.
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
+    spawned = min(workers, len(tasks)) - 1
+    todo = iter(enumerate(tasks))
+    lock = threading.Lock()  # ``todo`` and ``futures`` are shared with the pool's thread
+    futures: dict[Any, int] = {}
+    failed: list[BaseException] = []
+
+    def take() -> tuple[int, Any] | None:
+        with lock:
+            return None if failed else next(todo, None)
+
+    with ProcessPoolExecutor(max_workers=spawned, mp_context=ctx,
                              initializer=_exit_with_parent,
                              initargs=(os.getpid(),)) as pool:
-        pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in sorted(finished, key=pending.__getitem__):
-                done(pending.pop(fut), fut.result())
+
+        def submit_next(finished=None) -> None:
+            if finished is not None and finished.exception() is not None:
+                with lock:
+                    failed.append(finished.exception())
+            item = take()
+            if item is None:
+                return
+            try:
+                fut = pool.submit(fn, item[1])
+            except (RuntimeError, BrokenProcessPool) as exc:  # shutting down after a failure
+                with lock:
+                    failed.append(exc)
+                return
+            with lock:
+                futures[fut] = item[0]
+            fut.add_done_callback(submit_next)
+
+        def collect(block: bool) -> None:
+            with lock:
+                current = list(futures)
+            finished = [f for f in current if f.done()] if not block else \
+                wait(current, return_when=FIRST_COMPLETED)[0]
+            for fut in sorted(finished, key=futures.__getitem__):
+                with lock:
+                    i = futures.pop(fut)
+                done(i, fut.result())
+
+        def start_chain(probe) -> None:
+            # a worker's first task is handed out once it has imported ``fn``'s module, so that
+            # no task waits on a worker's start-up while this process could have done it
+            if probe.exception() is not None:
+                with lock:
+                    failed.append(probe.exception())
+                return
+            submit_next()
+
+        try:
+            for _ in range(spawned):
+                pool.submit(_import_module, fn.__module__).add_done_callback(start_chain)
+            while (item := take()) is not None:  # this process takes the next task when free
+                done(item[0], fn(item[1]))
+                collect(block=False)
+            while True:
+                with lock:
+                    if not futures:
+                        break
+                collect(block=True)
+            if failed:  # a worker could not start (e.g. import ``fn``'s module)
+                raise failed[0]
+        except BaseException as exc:
+            with lock:  # hand out nothing more; the pool finishes what is running
+                failed.append(exc)
+            raise
 
 
 def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:

@@ -60,7 +60,7 @@ from sim.bno055 import PRESET_NAMES, SensorConfig, preset
 from sim.bno055.config import config_from_dict, config_to_dict
 from sim.recording import RECORDING_SITES, Recording, record, simulation_sites
 from sim.sensor_stream import link_rate_hz
-from sim.trial import SimulatedTrial, SimulationConfig, TrialKey, simulate_trial
+from sim.trial import SimulatedTrial, SimulationConfig, TrialKey, simulate_pair, simulate_trial
 
 SPEC_FORMAT = 1
 """Version of the JSON layout of :meth:`TrialSpec.to_json` (key ``format``)."""
@@ -467,7 +467,23 @@ def run_trial(spec: TrialSpec, stage=None) -> TrialResult:
     spec = spec.resolve()
     stage = stage or (lambda name: None)
     stage("simulate")
-    trial = simulate_spec(spec)
+    return _judged_result(spec, simulate_spec(spec), stage)
+
+
+def run_pair(spec: TrialSpec) -> tuple[TrialResult, TrialResult]:
+    """``(run_trial(clean), run_trial(perturbed))`` of ``spec`` with its key unperturbed and
+    perturbed, from one simulation: the perturbed trial's twin *is* the clean trial
+    (``sim.trial.simulate_pair``), so the clean run is not simulated a second time. Both results
+    are bit-identical to their :func:`run_trial` (``tests/test_spec.py``)."""
+    spec = spec.resolve()
+    trials = simulate_pair(spec.key, spec.simulation, sites=simulation_sites(spec.sensor.site))
+    clean, perturbed = (_judged_result(spec.with_overrides(key=t.key), t, lambda name: None)
+                        for t in trials)
+    return clean, perturbed
+
+
+def _judged_result(spec: TrialSpec, trial: SimulatedTrial, stage) -> TrialResult:
+    """Record the simulated ``trial`` and judge it as the resolved ``spec`` says."""
     stage("record")
     recording = record_spec(spec, trial)
     stage("psm")

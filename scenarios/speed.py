@@ -19,8 +19,9 @@ load average is printed); wall-clock times are printed, never written into any r
   ``updateBatch``, and ``VQF.update`` per sample from Python);
 * a Gymnasium env step (``sim.env.BedroomToWashroomEnv``, zero action, PSM off and on) and its
   reset against one control interval of ``simulate_trial`` (the same 10 ms of the same trial);
-* a small benchmark (``scenarios.benchmark`` trials, PSM and baselines) with 1 worker, and with
-  2 workers against 1 (parallel efficiency);
+* the benchmark (``scenarios.benchmark``, every participant and speed, ``--many-trials`` each)
+  with 1 worker, 2 workers against 1 (parallel efficiency) and a Dask ``LocalCluster`` of 2
+  against the 2-worker pool, in alternating rounds; the memory of a worker;
 * peak memory: the process's maximum resident set and the peak Python allocation of streaming
   the PSM over a recording and over the same recording 4 times as long (flat when streaming
   holds no history);
@@ -158,18 +159,47 @@ def cold_and_warm_seconds() -> tuple[float, float]:
     return times[0], times[1]
 
 
+def process_memory_mb(_: object = None) -> dict[str, float]:
+    """MB of this process now: resident (``rss``), unique to it (``uss``: what ending it frees)
+    and proportional (``pss``); only ``rss`` (the peak) without psutil."""
+    try:
+        import psutil
+    except ImportError:
+        return {"rss": max_rss_mb()}
+    info = psutil.Process().memory_full_info()
+    return {k: getattr(info, k) / 1e6 for k in ("rss", "uss", "pss")}
+
+
+def imports_memory(_: object = None) -> dict:
+    """In a worker: :func:`process_memory_mb` after importing what a benchmark task needs
+    (nothing run), its pid and where the package was imported from."""
+    import scenarios.benchmark
+
+    return {**process_memory_mb(), "pid": os.getpid(), "module": scenarios.benchmark.__file__}
+
+
+def pair_memory(task) -> dict:
+    """``scenarios.benchmark.evaluate_pair(task)``, then :func:`imports_memory`'s figures."""
+    import scenarios.benchmark
+
+    scenarios.benchmark.evaluate_pair(task)
+    return imports_memory()
+
+
 # ----- what several lines share, measured once -----
 
 class Measurements:
     """The timed trial (``participant``, ``speed``, seed 0) and what the lines share, each
     measured on first use (``repeats``: best of that many)."""
 
-    def __init__(self, *, participant: str, speed: str, repeats: int, bench_trials: int) -> None:
+    def __init__(self, *, participant: str, speed: str, repeats: int, many_trials: int = 1,
+                 rounds: int = 2) -> None:
         from sim.trial import TrialKey
 
         self.participant = participant
         self.repeats = repeats
-        self.bench_trials = bench_trials
+        self.many_trials = many_trials
+        self.rounds = rounds
         self.key = TrialKey(participant=participant, speed=speed, seed=0, trial=0)
         self.perturbed_key = TrialKey(participant=participant, speed=speed, seed=0, trial=0,
                                       perturb=True)
@@ -299,20 +329,70 @@ class Measurements:
 
         return self.best(lambda: run_trial(TrialSpec(key=key)))
 
-    def benchmark(self, workers: int) -> tuple[float, float]:
-        """(s of wall clock, s recorded) of the small benchmark with ``workers`` workers."""
+    @cached_property
+    def many_trials_s(self) -> dict[str, list[float]]:
+        """s of wall clock of ``scenarios.benchmark.run_benchmark`` over every participant and
+        speed, ``many_trials`` trials each (clean and perturbed), per executor: ``"1"`` worker,
+        ``"2"`` (this process and one spawned, ``scenarios.executors``) and ``"dask"`` (a
+        ``LocalCluster`` of 2 single-threaded worker processes, if dask.distributed is installed),
+        ``rounds`` rounds in alternating order (1, 2, dask, then dask, 2, 1, ...) so that the
+        ratios are taken in the same minutes; ``"load"``: the load average before each run;
+        ``"cluster_start"``: s to start the cluster; ``"dask_memory"``: each Dask worker's
+        :func:`process_memory_mb` after the runs."""
         from scenarios.benchmark import BenchmarkConfig, run_benchmark
         from scenarios.executors import ExecutorConfig
 
-        config = BenchmarkConfig(participants=(self.participant,), trials=self.bench_trials)
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:  # the [cluster] extra is not installed
+            Client = LocalCluster = None
+        config = BenchmarkConfig(trials=self.many_trials)
+        out: dict = {"1": [], "2": [], "dask": [], "load": [], "dask_memory": []}
         t0 = time.perf_counter()
-        scores = run_benchmark(config, ExecutorConfig(workers=workers), progress=False).scores
-        seconds = time.perf_counter() - t0
-        return seconds, sum(s.duration_s for s in scores if s.detector == "psm")
+        cluster = None if LocalCluster is None else LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+        out["cluster_start"] = time.perf_counter() - t0
+        try:
+            executors = {"1": ExecutorConfig(workers=1), "2": ExecutorConfig(workers=2)}
+            if cluster is not None:
+                executors["dask"] = ExecutorConfig(scheduler=cluster.scheduler_address)
+            for r in range(self.rounds):
+                for name in list(executors)[:: 1 if r % 2 == 0 else -1]:
+                    out["load"].append(os.getloadavg()[0])
+                    t0 = time.perf_counter()
+                    run_benchmark(config, executors[name], progress=False)
+                    out[name].append(time.perf_counter() - t0)
+            if cluster is not None:
+                with Client(cluster.scheduler_address) as client:
+                    out["dask_memory"] = list(client.run(process_memory_mb).values())
+        finally:
+            if cluster is not None:
+                cluster.close()
+        out["trials"] = len(config.keys())
+        return out
 
     @cached_property
-    def benchmark_one_worker(self) -> tuple[float, float]:
-        return self.benchmark(1)
+    def worker_memory(self) -> tuple[dict, dict]:
+        """(:func:`imports_memory` of a fresh spawned worker, :func:`pair_memory` of a spawned
+        worker after two trial pairs)."""
+        from scenarios.benchmark import BenchmarkConfig, BenchTask
+        from scenarios.executors import ExecutorConfig, run_tasks
+
+        config = BenchmarkConfig(trials=1)
+        keys = config.keys()
+        tasks = [BenchTask(c, p, config.sensor) for c, p in zip(keys[:4:2], keys[1:4:2],
+                                                                 strict=True)]
+        two = ExecutorConfig(workers=2)
+        fresh = [m for m in run_tasks(imports_memory, [None, None], executor=two)
+                 if m["pid"] != os.getpid()]
+        worked = [m for m in run_tasks(pair_memory, tasks, executor=two)
+                  if m["pid"] != os.getpid()]
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        for m in (*fresh, *worked):
+            if not str(m["module"]).startswith(here):
+                raise RuntimeError(f"a worker imported the package from {m['module']}, not "
+                                   f"{here}: its figures would be of that code")
+        return fresh[0], worked[-1]
 
     @property
     def control_interval_s(self) -> float:
@@ -464,19 +544,44 @@ def env_psm_on(m: Measurements) -> Line:
 
 
 def benchmark_one_worker(m: Measurements) -> Line:
-    seconds, recorded = m.benchmark_one_worker
-    return Line(f"small benchmark ({m.bench_trials} trial(s) a speed), 1 worker",
-                f"{recorded / seconds:.1f}x real time", "",
-                f"{recorded:.0f} s recorded in {seconds:.1f} s")
+    t = m.many_trials_s
+    return Line(f"benchmark of {t['trials']} trials, 1 worker", f"{min(t['1']):.1f} s", "",
+                "best of " + ", ".join(f"{x:.1f}" for x in t["1"]) + " s; load average "
+                + ", ".join(f"{x:.2f}" for x in t["load"]))
 
 
 def benchmark_two_workers(m: Measurements) -> Line:
-    seconds, recorded = m.benchmark(2)
-    one = m.benchmark_one_worker[0]
-    return Line("small benchmark, 2 workers", f"{recorded / seconds:.1f}x real time",
-                f"{100 * one / (2 * seconds):.0f} % parallel efficiency",
-                f"1 worker {one:.1f} s, 2 workers {seconds:.1f} s (includes starting the "
-                "workers); target >= 80 %")
+    t = m.many_trials_s
+    eff = [a / (2 * b) for a, b in zip(t["1"], t["2"], strict=True)]
+    return Line("benchmark, 2 workers (this process + 1 spawned)", f"{min(t['2']):.1f} s",
+                f"{100 * max(eff):.0f} % parallel efficiency",
+                "t1 / (2 t2) per round: " + ", ".join(f"{100 * e:.0f} %" for e in eff)
+                + "; target >= 80 %")
+
+
+def benchmark_dask(m: Measurements) -> Line:
+    t = m.many_trials_s
+    if not t["dask"]:
+        return Line("benchmark, Dask LocalCluster of 2 workers", "not run", "",
+                    "dask.distributed is not installed (pip install 'psm-testbed[cluster]')")
+    ratio = [d / b for d, b in zip(t["dask"], t["2"], strict=True)]
+    return Line("benchmark, Dask LocalCluster of 2 workers", f"{min(t['dask']):.1f} s",
+                f"{min(ratio):.2f}x the 2-worker pool",
+                "per round: " + ", ".join(f"{x:.2f}" for x in ratio)
+                + f" (target <= 1.10); the cluster's own start {t['cluster_start']:.1f} s")
+
+
+def worker_memory(m: Measurements) -> Line:
+    fresh, worked = m.worker_memory
+    if "uss" not in fresh:
+        return Line("memory of a worker", "not measured", "", "psutil is not installed")
+    dask = m.__dict__.get("many_trials_s", {}).get("dask_memory", [])
+    note = (f"after its imports alone {fresh['uss']:.0f} MB unique ({fresh['rss']:.0f} MB "
+            f"resident); after two trial pairs {worked['rss']:.0f} MB resident")
+    if dask and "uss" in dask[0]:
+        note += f"; a Dask worker {max(d['uss'] for d in dask):.0f} MB unique"
+    return Line("memory of a worker after two trial pairs", f"{worked['uss']:.0f} MB unique",
+                "", note)
 
 
 def streaming_memory(m: Measurements) -> Line:
@@ -504,7 +609,8 @@ def cold_start(m: Measurements) -> Line:
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
     psm_batch_line, psm_kernel_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
-    env_psm_on, benchmark_one_worker, benchmark_two_workers, streaming_memory, process_memory,
+    env_psm_on, benchmark_one_worker, benchmark_two_workers, benchmark_dask, worker_memory,
+    streaming_memory, process_memory,
 )
 """Every line's function, in report order (the progress bar shows the function's name)."""
 COLD_LINES: tuple[Callable[[Measurements], Line], ...] = (cold_start,)
@@ -531,9 +637,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="motion speed of the timed trial (default medium)")
     parser.add_argument("--repeats", type=int, default=3,
                         help="timing repeats, the best is reported (default 3)")
-    parser.add_argument("--bench-trials", type=int, default=1,
-                        help="trials per speed of the small benchmark, one participant, clean "
-                             "and perturbed (default 1)")
+    parser.add_argument("--many-trials", type=int, default=1, metavar="N",
+                        help="trials per participant and speed of the benchmark timed with 1 "
+                             "worker, 2 workers and a Dask cluster (default 1: 30 trials; 10 "
+                             "is the default benchmark's size)")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="rounds of those three benchmark runs, in alternating order "
+                             "(default 2)")
     parser.add_argument("--cold", action="store_true",
                         help="also time a first run with an empty numba cache against a warm "
                              "one (two subprocesses of scenarios.run, about 30 s)")
@@ -549,12 +659,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.repeats < 1 or args.bench_trials < 1:
-        print("error: --repeats and --bench-trials must be positive integers", file=sys.stderr)
+    if args.repeats < 1 or args.many_trials < 1 or args.rounds < 1:
+        print("error: --repeats, --many-trials and --rounds must be positive integers",
+              file=sys.stderr)
         return 2
     import mujoco
     measured = Measurements(participant=args.participant, speed=args.speed,
-                            repeats=args.repeats, bench_trials=args.bench_trials)
+                            repeats=args.repeats, many_trials=args.many_trials,
+                            rounds=args.rounds)
     load = os.getloadavg()
     print(f"scenarios.speed: participant {args.participant}, speed {args.speed}, best of "
           f"{args.repeats}; MuJoCo {mujoco.__version__}; load average {load[0]:.2f} "

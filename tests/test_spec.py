@@ -120,6 +120,26 @@ def test_run_trial_is_the_checksummed_chain():
         assert {q: t[q]["flag"] for q in t} == d.thresholds
 
 
+def test_run_pair_is_run_trial_of_both_keys():
+    """run_pair simulates once (the perturbed trial's twin kept as the clean trial) and gives
+    what two run_trial calls give, bit for bit: recordings, PSM outputs and scores."""
+    import dataclasses
+
+    import pandas as pd
+
+    from scenarios.spec import run_pair, run_trial
+
+    key = TrialKey("p2", "fast", 0, 1, True)
+    pair = run_pair(TrialSpec(key=key))
+    for got, k in zip(pair, (dataclasses.replace(key, perturb=False), key), strict=True):
+        want = run_trial(TrialSpec(key=k))
+        assert got.spec.to_json() == want.spec.to_json()
+        pd.testing.assert_frame_equal(got.recording.frame, want.recording.frame, check_exact=True)
+        assert got.recording.metadata == want.recording.metadata
+        pd.testing.assert_frame_equal(got.psm_frame, want.psm_frame, check_exact=True)
+        assert [s.rows() for s in got.scores] == [s.rows() for s in want.scores]
+
+
 def test_calibrated_thresholds_are_scored_and_resolved():
     from scenarios.benchmark import benchmark_spec
 

@@ -54,6 +54,7 @@ def test_the_report_has_every_issue_figure():
                           "sensor", "psm_streaming_line", "psm_batch_line", "psm_kernel_line",
                           "end_to_end_clean", "end_to_end_perturbed", "env_psm_off",
                           "env_psm_on", "benchmark_one_worker", "benchmark_two_workers",
+                          "benchmark_dask", "worker_memory",
                           "streaming_memory", "process_memory"}
     assert speed.COLD_LINES == (speed.cold_start,)
 
@@ -79,7 +80,7 @@ def test_bench_is_an_alias_of_speed(monkeypatch):
 
 def test_one_measured_line_runs(recording):
     """A line function on a real (small) Measurements: the kernel line, cheap to measure."""
-    m = speed.Measurements(participant="p1", speed="fast", repeats=1, bench_trials=1)
+    m = speed.Measurements(participant="p1", speed="fast", repeats=1)
     m.__dict__["recording"] = recording  # the cached property, pre-filled
     m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
     line = speed.psm_kernel_line(m)

@@ -1,5 +1,5 @@
 """simulate_pair (a perturbed trial and its twin as the clean trial, from one run) equals
-simulate_trial of both keys. (The same check as the throughput branch's tests/test_throughput.py.)
+simulate_trial of both keys.
 
 ``sim.trial.simulate_pair`` keeps a perturbed trial's twin as the clean trial instead of
 simulating it again; every field must equal ``simulate_trial``'s for each key.
