@@ -50,12 +50,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psm.errors import unique_values
 from scenarios.baselines import SCORED_BASELINES
-from scenarios.benchmark_report import console_summary, write_outputs
 from scenarios.cli import (
     add_common_options,
     add_executor_options,
@@ -66,6 +66,7 @@ from scenarios.cli import (
 from scenarios.evaluation import (
     CALIBRATED_SUFFIX,
     CONSTRAINTS,
+    PSM_DETECTOR,
     Evidence,
     FalseAlarmBudget,
     PooledScore,
@@ -78,19 +79,13 @@ from scenarios.evaluation import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.seeds import EVALUATION_SEED, check_seed
-from scenarios.spec import (
-    PSM_DETECTOR,
-    DetectorSpec,
-    SensorSpec,
-    TrialSpec,
-    calibration_thresholds,
-    judge,
-    run_pair,
-)
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.trial import TrialKey
+from sim.trial_key import TrialKey
+
+if TYPE_CHECKING:
+    from scenarios.spec import TrialSpec
 
 COMMAND = "scenarios.benchmark"
 
@@ -184,6 +179,8 @@ def benchmark_spec(sensor: str = "bno055", calibration: dict | None = None) -> T
     link rate, the PSM at Table I with the participant's body and the packaged map, every
     scored baseline, and the calibrated thresholds of ``calibration`` (``calibration.json``)
     if given."""
+    from scenarios.spec import DetectorSpec, SensorSpec, TrialSpec, calibration_thresholds
+
     entries = calibration_thresholds(None if calibration is None else calibration["detectors"])
     return TrialSpec(sensor=SensorSpec(preset=sensor),
                      detectors=DetectorSpec(calibration=entries)).resolve()
@@ -196,6 +193,8 @@ def judge_recording(rec, calibration: dict | None = None, spec: TrialSpec | None
     continuous scores at their Table I / published thresholds, each followed by its calibrated
     form when there is one; and the scored mask (the PSM's error window filled) shared by all
     (``scenarios.spec.judge``)."""
+    from scenarios.spec import judge
+
     if spec is None:
         spec = benchmark_spec(rec.metadata.get("sensor_preset") or "bno055", calibration)
     spec = spec.with_overrides(key=TrialKey(**rec.metadata["key"]))
@@ -211,6 +210,8 @@ def evaluate_pair(task: BenchTask) -> BenchResult:
     """Run both trials of a pair (``scenarios.spec.run_pair`` of :func:`benchmark_spec`: the clean
     trial simulated once, as the perturbed one's twin) and collect their scores (PSM first, then
     the baselines), the twin events and the evidence."""
+    from scenarios.spec import run_pair
+
     base = benchmark_spec(task.sensor, task.calibration)
     clean, pert = run_pair(base.with_overrides(key=task.perturbed))
     if clean.spec.key != task.clean:
@@ -323,6 +324,7 @@ def _main(argv: list[str] | None = None) -> int:
     from psm.output_folder import check_output_folder, output_folder
 
     args = build_parser().parse_args(argv)
+    from scenarios.benchmark_report import console_summary, write_outputs
     trials = args.trials if args.trials is not None else (
         QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
     start = time.perf_counter()

@@ -55,10 +55,9 @@ from scenarios.evaluation import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.seeds import CALIBRATION_SEED
-from scenarios.spec import run_trial
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.trial import TrialKey
+from sim.trial_key import TrialKey
 
 DEFAULT_TRIALS: int = 20
 """Clean trials per participant and speed of a default calibration (300 trials, about 2.8 h of
@@ -81,6 +80,8 @@ class CalibrationTask:
 
 def clean_evidence(task: CalibrationTask) -> list[Evidence]:
     """Every detector's evidence on one clean calibration trial."""
+    from scenarios.spec import run_trial
+
     result = run_trial(benchmark_spec(task.sensor).with_overrides(key=task.key))
     rec = result.recording
     return [collect_evidence(rec.frame, rec.metadata, d, result.scored)

@@ -97,6 +97,9 @@ def psm_scores(psm_frame: pd.DataFrame, kind: str = "E") -> dict[str, np.ndarray
 CALIBRATED_SUFFIX = " (calibrated)"
 """Appended to a detector's name for its form at calibrated thresholds."""
 
+PSM_DETECTOR = "psm"
+"""Detector name of the PSM in score rows."""
+
 
 @dataclass(frozen=True)
 class FalseAlarmBudget:

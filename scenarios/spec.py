@@ -48,6 +48,7 @@ from scenarios.baselines import SCORED_BASELINES, BaselineConfig
 from scenarios.evaluation import (
     CALIBRATED_SUFFIX,
     CONSTRAINTS,
+    PSM_DETECTOR,
     PSM_SCORE_KINDS,
     ScoredDetector,
     TrialScore,
@@ -64,9 +65,6 @@ from sim.trial import SimulatedTrial, SimulationConfig, TrialKey, simulate_pair,
 
 SPEC_FORMAT = 1
 """Version of the JSON layout of :meth:`TrialSpec.to_json` (key ``format``)."""
-
-PSM_DETECTOR = "psm"
-"""Detector name of the PSM in score rows."""
 
 RATE_RULES: tuple[str, ...] = ("link",)
 """Named rate rules of :attr:`PSMSetup.rate`: ``link``, the rate at which the recording's

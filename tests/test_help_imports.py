@@ -39,10 +39,8 @@ print(json.dumps({"code": code, "help": out.getvalue(), "heavy": heavy}))
 """
 
 STILL_HEAVY = {
-    "benchmark": "psm.default_map -> psm.orientation (numba); scenarios.pipeline and "
-                 "scenarios.dataset -> sim.recording (mujoco)",
-    "sweep": "scenarios.benchmark (numba, mujoco)",
-    "calibrate": "scenarios.benchmark (numba, mujoco)",
+    "sweep": "scenarios.variants -> psm.orientation (numba) and sim.sensor_stream; the parser "
+             "and Variant defaults use their constants",
 }
 
 
