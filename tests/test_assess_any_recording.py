@@ -16,14 +16,14 @@ from psm.quality import UNKNOWN
 
 @pytest.fixture(scope="module")
 def testbed_recording(tmp_path_factory):
-    from scenarios.pipeline import run_psm, simulate_and_record
+    from scenarios.pipeline import psm_for_recording, simulate_and_record
     from sim.recording import write_recording
     from sim.trial import TrialKey
 
     rec = simulate_and_record(TrialKey("p2", "fast", 0, 0, True))
     path = tmp_path_factory.mktemp("rec") / "recording.parquet"
     write_recording(path, rec)
-    return path, rec, run_psm(rec)
+    return path, rec, psm_for_recording(rec).run(rec.frame)
 
 
 @pytest.mark.parametrize("chunk_rows", [360_000, 700])

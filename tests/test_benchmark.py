@@ -114,7 +114,7 @@ def test_metrics_json_auc_matches_a_direct_scikit_learn_computation(tiny):
     import numpy as np
     sklearn_metrics = pytest.importorskip("sklearn.metrics")
     from scenarios.baselines import BaselineConfig
-    from scenarios.pipeline import run_psm, simulate_and_record
+    from scenarios.pipeline import psm_for_recording, simulate_and_record
     from sim.trial import TrialKey
 
     metrics = json.loads((tiny / "metrics.json").read_text())
@@ -123,7 +123,7 @@ def test_metrics_json_auc_matches_a_direct_scikit_learn_computation(tiny):
     labels = {q: [] for q in CONSTRAINTS}
     for perturb in (False, True):
         rec = simulate_and_record(TrialKey("p1", "fast", 0, 0, perturb), "bno055")
-        out = run_psm(rec)
+        out = psm_for_recording(rec).run(rec.frame)
         scored = ~out["warmup"].to_numpy(bool)
         scores["psm", "orientation"].append(out["E_theta"].to_numpy()[scored])
         scores["psm", "velocity"].append(out["E_omega"].to_numpy()[scored])
@@ -150,11 +150,11 @@ def test_metrics_json_auc_matches_a_direct_scikit_learn_computation(tiny):
 def test_table_i_flags_from_the_continuous_score_equal_the_psm_levels():
     from scenarios.benchmark import judge_recording
     from scenarios.evaluation import psm_flags
-    from scenarios.pipeline import run_psm, simulate_and_record
+    from scenarios.pipeline import psm_for_recording, simulate_and_record
     from sim.trial import TrialKey
 
     rec = simulate_and_record(TrialKey("p2", "slow", 0, 0, True), "bno055")
-    levels, scored = psm_flags(run_psm(rec))
+    levels, scored = psm_flags(psm_for_recording(rec).run(rec.frame))
     detectors, scored2 = judge_recording(rec)
     assert (scored == scored2).all()
     for q in CONSTRAINTS:

@@ -58,12 +58,15 @@ def trial_digests(participant: str, speed: str, seed: int, perturb: bool,
                   columns: dict | None) -> tuple[dict, dict]:
     """(digests, the column lists hashed) of one trial through the whole chain."""
     from psm.model import Sample, estimates_frame
-    from scenarios.pipeline import flags_of_detectors, psm_for_recording, score_detectors
-    from sim.recording import record
-    from sim.trial import TrialKey, simulate_trial
+    from scenarios.pipeline import psm_for_recording
+    from scenarios.spec import TrialSpec, run_trial
+    from sim.trial import TrialKey
 
     key = TrialKey(participant=participant, speed=speed, seed=seed, trial=0, perturb=perturb)
-    trial = simulate_trial(key)
+    # the chain every command runs (scenarios.spec.run_trial: bno055 preset, Table I with the
+    # participant's body, the packaged map, every baseline)
+    result = run_trial(TrialSpec(key=key))
+    trial = result.trial
     out: dict = {}
     truth = trial.truth
     out["truth"] = {name: digest_array(getattr(truth, name))
@@ -80,11 +83,11 @@ def trial_digests(participant: str, speed: str, seed: int, perturb: bool,
         [trial.max_penetration_m, trial.warnings], sort_keys=True).encode()).hexdigest()
     out["labels"] = {name: digest_array(getattr(trial.labels, name))
                      for name in ("unsafe_orientation", "unsafe_velocity", "unsafe")}
-    rec = record(trial, "bno055")
+    rec = result.recording
     rec_cols = columns["recording"] if columns else list(rec.frame.columns)
     out["recording"] = digest_frame(rec.frame, rec_cols)
-    psm = psm_for_recording(rec)
-    batch = psm.run(rec.frame)
+    batch = result.psm_frame
+    psm = psm_for_recording(rec)  # the same PSM, streamed below
     psm_cols = columns["psm"] if columns else list(batch.columns)
     out["psm_run"] = digest_frame(batch, psm_cols)
     f = rec.frame
@@ -96,9 +99,7 @@ def trial_digests(participant: str, speed: str, seed: int, perturb: bool,
     stream = estimates_frame([psm.step(Sample(t[i], acc[i], gyr[i], mag[i]))
                               for i in range(len(t))])
     out["psm_step"] = digest_frame(stream, [c for c in psm_cols if c in stream.columns])
-    detectors, scored = flags_of_detectors(rec, batch)
-    scores = score_detectors(rec, detectors, scored)
-    rows = [row for s in scores for row in s.rows()]
+    rows = [row for s in result.scores for row in s.rows()]
     out["scores"] = hashlib.sha256(json.dumps(rows, sort_keys=True, default=repr)
                                    .encode()).hexdigest()
     return out, {"recording": rec_cols, "psm": psm_cols}

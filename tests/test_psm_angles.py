@@ -312,10 +312,10 @@ def clean_recordings():
 
 def test_no_orientation_flag_in_bed_segments_of_clean_trials(clean_recordings):
     from scenarios.evaluation import psm_flags
-    from scenarios.pipeline import run_psm
+    from scenarios.pipeline import psm_for_recording
 
     for rec in clean_recordings:
-        out = run_psm(rec)
+        out = psm_for_recording(rec).run(rec.frame)
         flags, scored = psm_flags(out)
         segment = rec.frame["segment"].astype(str).to_numpy()
         bed = np.isin(segment, BED_SEGMENTS)
@@ -337,11 +337,11 @@ def test_default_sequence_middle_angle_stays_far_from_its_gimbal_lock(clean_reco
 
 
 def test_zyx_is_still_available_and_differs_only_in_representation(clean_recordings):
-    from scenarios.pipeline import EvaluationConfig, run_psm
+    from scenarios.pipeline import psm_for_recording
 
     rec = clean_recordings[0]
-    zyx = run_psm(rec, config=EvaluationConfig(base_params=PSMParams(euler_sequence="zyx")))
-    zxy = run_psm(rec)
+    zyx = psm_for_recording(rec, PSMParams(euler_sequence="zyx")).run(rec.frame)
+    zxy = psm_for_recording(rec).run(rec.frame)
     # θ_g = arccos(cos θx cos θy) is the same tilt in both sequences; ω is the gyro norm
     np.testing.assert_allclose(zyx["theta_g"], zxy["theta_g"], atol=1e-9)
     np.testing.assert_array_equal(zyx["omega"].to_numpy(), zxy["omega"].to_numpy())

@@ -95,12 +95,13 @@ def test_overrides_re_resolve():
     assert base.with_overrides({}) == base
 
 
-def test_run_trial_is_the_checksummed_chain():
-    """run_trial composes simulate_trial -> record -> psm_for_recording -> the scoring that
-    tests/test_checksums.py pins: the same PSM output and score rows, bit for bit."""
+def test_run_trial_is_simulate_record_and_the_recordings_psm():
+    """run_trial composes simulate_trial -> record -> the recording's PSM (psm_for_recording,
+    what real recordings and the env use) -> the scoring; tests/test_checksums.py pins its
+    digests. Each detector carries the thresholds the resolved spec names."""
     import pandas as pd
 
-    from scenarios.pipeline import flags_of_detectors, psm_for_recording, score_detectors
+    from scenarios.pipeline import psm_for_recording
     from scenarios.spec import run_trial
     from sim.recording import record
     from sim.trial import simulate_trial
@@ -112,9 +113,8 @@ def test_run_trial_is_the_checksummed_chain():
     assert result.recording.metadata == rec.metadata
     psm_frame = psm_for_recording(rec).run(rec.frame)
     pd.testing.assert_frame_equal(result.psm_frame, psm_frame, check_exact=True)
-    expected = score_detectors(rec, *flags_of_detectors(rec, psm_frame))
-    assert [s.rows() for s in result.scores] == [s.rows() for s in expected]
     assert [d.name for d in result.detectors] == list(result.spec.resolved.thresholds)
+    assert [s.detector for s in result.scores] == [d.name for d in result.detectors]
     for d in result.detectors:
         t = result.spec.resolved.thresholds[d.name]
         assert {q: t[q]["flag"] for q in t} == d.thresholds

@@ -278,8 +278,7 @@ def test_research_scores_are_labelled_and_measured_the_same_way(first, tmp_path)
     import numpy as np
     from sklearn.metrics import roc_auc_score
 
-    from scenarios.pipeline import run_psm as pipeline_run_psm
-    from scenarios.pipeline import simulate_and_record
+    from scenarios.pipeline import psm_for_recording, simulate_and_record
     from sim.trial import TrialKey
 
     tmp, _, _ = first
@@ -294,7 +293,7 @@ def test_research_scores_are_labelled_and_measured_the_same_way(first, tmp_path)
     scores, labels = [], []
     for perturb in (False, True):
         rec = simulate_and_record(TrialKey("p1", "fast", 0, 0, perturb), "bno055")
-        o = pipeline_run_psm(rec)
+        o = psm_for_recording(rec).run(rec.frame)
         s = ~o["warmup"].to_numpy(bool)
         scores.append(np.abs(o["omega"] - o["omega_safe"]).to_numpy()[s])
         labels.append(rec.frame["unsafe_velocity"].to_numpy(bool)[s])
