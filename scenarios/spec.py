@@ -396,6 +396,12 @@ def simulate_spec(spec: TrialSpec) -> SimulatedTrial:
     return simulate_trial(spec.key, spec.simulation, sites=simulation_sites(spec.sensor.site))
 
 
+def simulate_pair_spec(spec: TrialSpec) -> tuple[SimulatedTrial, SimulatedTrial]:
+    """``(simulate_spec(clean), simulate_spec(perturbed))`` of the spec's key unperturbed and
+    perturbed, from one simulation (``sim.trial.simulate_pair``: the twin is the clean trial)."""
+    return simulate_pair(spec.key, spec.simulation, sites=simulation_sites(spec.sensor.site))
+
+
 def record_spec(spec: TrialSpec, trial: SimulatedTrial | None = None) -> Recording:
     """The spec's recording of ``trial`` (simulated now if None) through its sensor."""
     spec = spec.resolve()
@@ -474,7 +480,7 @@ def run_pair(spec: TrialSpec) -> tuple[TrialResult, TrialResult]:
     (``sim.trial.simulate_pair``), so the clean run is not simulated a second time. Both results
     are bit-identical to their :func:`run_trial` (``tests/test_spec.py``)."""
     spec = spec.resolve()
-    trials = simulate_pair(spec.key, spec.simulation, sites=simulation_sites(spec.sensor.site))
+    trials = simulate_pair_spec(spec)
     clean, perturbed = (_judged_result(spec.with_overrides(key=t.key), t, lambda name: None)
                         for t in trials)
     return clean, perturbed

@@ -101,6 +101,7 @@ from scenarios.spec import (
     build_spec_psm,
     calibration_thresholds,
     record_spec,
+    simulate_pair_spec,
     simulate_spec,
     spec_detectors,
 )
@@ -251,19 +252,29 @@ def recording_path(spec: TrialSpec, cache: Path) -> Path:
 
 @dataclass(frozen=True)
 class RecordTask:
-    """Simulate one trial once and record it as each (path, spec JSON) says (the specs differ
-    only in their sensor)."""
+    """Simulate one trial, or one clean and perturbed pair, once and record it as each (path,
+    spec JSON) says (the specs differ only in their sensor and their key's ``perturb``)."""
 
-    key: TrialKey
     outputs: tuple[tuple[str, str], ...]
 
 
 def record_task(task: RecordTask) -> int:
-    """Run a :class:`RecordTask` (module level: picklable); returns recordings written."""
+    """Run a :class:`RecordTask` (module level: picklable); returns recordings written. A pair is
+    simulated once: the perturbed trial's twin is the clean trial
+    (``scenarios.spec.simulate_pair_spec``), bit-identical to simulating each."""
     specs = [(path, TrialSpec.from_json(text)) for path, text in task.outputs]
-    trial = simulate_spec(specs[0][1])
+    first = specs[0][1]
+    if any((s.simulation, s.sensor.site, dataclasses.replace(s.key, perturb=True))
+           != (first.simulation, first.sensor.site, dataclasses.replace(first.key, perturb=True))
+           for _, s in specs):
+        raise ValueError("a RecordTask's specs must share their trial, simulation and site")
+    if len({s.key.perturb for _, s in specs}) == 2:
+        clean, perturbed = simulate_pair_spec(first)
+        trials = {False: clean, True: perturbed}
+    else:
+        trials = {first.key.perturb: simulate_spec(first)}
     for path, spec in specs:
-        write_recording(path, record_spec(spec, trial))
+        write_recording(path, record_spec(spec, trials[spec.key.perturb]))
     return len(specs)
 
 
@@ -415,15 +426,17 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
             for b in sorted({v.psm.bins for v in variants})}
 
     # 2. recordings (one per trial and distinct sensor configuration)
+    # (a trial and its twin, when both are wanted, in one task: simulated once)
     outputs: dict[TrialKey, dict[str, str]] = {}
     for key in keys:
         for v in _baseline_variants(variants):
             spec = point_spec(key, v)
             path = recording_path(spec, cache)
             if not path.is_file():
-                outputs.setdefault(key, {})[str(path)] = spec.to_json()
+                pair = dataclasses.replace(key, perturb=True)
+                outputs.setdefault(pair, {})[str(path)] = spec.to_json()
     (cache / "recordings").mkdir(parents=True, exist_ok=True)
-    record_tasks = [RecordTask(k, tuple(o.items())) for k, o in outputs.items()]
+    record_tasks = [RecordTask(tuple(o.items())) for o in outputs.values()]
     made = run_tasks(record_task, record_tasks, executor=config.executor,
                      progress="simulating" if config.progress else None)
 

@@ -331,3 +331,29 @@ def test_result_cache_key_changes_iff_the_spec_changes():
     assert result_hash(specs[0], "twin") != hashes[0]
     # the variant is an override of the base spec, nothing else
     assert specs[3].resolved.params.horizon == 3 and specs[5].resolved.rate_hz == 12.0
+
+
+def test_a_recorded_pair_is_the_two_trials_recorded_alone(tmp_path):
+    """record_task simulates a clean and perturbed pair once (the twin is the clean trial); each
+    file holds what recording that trial alone gives."""
+    import dataclasses
+
+    from scenarios.spec import TrialSpec
+    from scenarios.sweep import RecordTask, record_task
+    from sim.recording import read_recording
+    from sim.trial import TrialKey
+
+    perturbed = TrialKey("p3", "fast", 0, 0, True)
+    specs = [TrialSpec(key=k).resolve()
+             for k in (dataclasses.replace(perturbed, perturb=False), perturbed)]
+    pair = [(str(tmp_path / f"pair-{i}.parquet"), s.to_json()) for i, s in enumerate(specs)]
+    assert record_task(RecordTask(tuple(pair))) == 2
+    for i, spec in enumerate(specs):
+        alone = str(tmp_path / f"alone-{i}.parquet")
+        assert record_task(RecordTask(((alone, spec.to_json()),))) == 1
+        a, b = read_recording(pair[i][0]), read_recording(alone)
+        pd.testing.assert_frame_equal(a.frame, b.frame, check_exact=True)
+        assert a.metadata == b.metadata
+    with pytest.raises(ValueError, match="share their trial"):
+        other = TrialSpec(key=TrialKey("p3", "fast", 0, 1, True)).resolve()
+        record_task(RecordTask((pair[0], (str(tmp_path / "x.parquet"), other.to_json()))))
