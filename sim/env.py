@@ -113,11 +113,11 @@ from psm.levels import LEVELS
 from psm.model import Sample
 from sim.bno055 import PRESET_NAMES, preset
 from sim.bno055.config import DEG, STANDARD_GRAVITY
-from sim.labels import angular_velocity_departure, orientation_departure
+from sim.labels import departures_at
 from sim.motions import SEGMENTS, SPEEDS
 from sim.participants import PARTICIPANTS, get_participant
 from sim.seeding import stream
-from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
+from sim.sensor_stream import affine_sensor, link_rate_hz, site_field_at
 from sim.trial import SimulationConfig, TrialKey, TrialRun
 from sim.world import CONTROL_DT_S, Disturbance, World, build_model
 
@@ -314,7 +314,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._packets = list(zip(self._sensor.truth_index.tolist(),
                                  self._sensor.mag_truth_index.tolist(),
                                  self._sensor.t_receive.tolist(), strict=True))
-        self._mag_site: tuple[int, np.ndarray] = (-1, np.zeros(3))
+        self._mag_site: tuple[int, tuple[float, float, float]] = (-1, (0.0, 0.0, 0.0))
         self._next_packet = 0
         self._sample = np.zeros(9)
         self._sample_t = math.nan
@@ -340,9 +340,10 @@ class BedroomToWashroomEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((6,), (1, 6)):
             raise ValueError(f"action must have 6 components; got shape {action.shape}")
-        if not np.isfinite(action).all():
+        # a finite sum means every component is finite (a NaN or an infinity would carry over)
+        if not math.isfinite(action.sum()) and not np.isfinite(action).all():
             raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
-        action = np.clip(action.reshape(6), -1.0, 1.0)
+        action = np.minimum(np.maximum(action.reshape(6), -1.0), 1.0)  # np.clip to [-1, 1]
         wrench = action * self._action_bound  # N (force), N·m (torque)
         i0 = world.interval * world.substeps
         self.run.step(self._assistance(wrench))
@@ -416,7 +417,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
                 break
             if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
                 quat, _, _, pos = world.truth_at(h)
-                self._mag_site = (h, site_field(s.config, quat, pos)[0])
+                self._mag_site = (h, site_field_at(s.config, quat.tolist(), pos.tolist()))
             _, gyr, acc, _ = world.truth_at(i)
             self._sample = row = s.sample_row(j, acc, gyr, self._mag_site[1])
             self._sample_t = t_receive
@@ -435,14 +436,17 @@ class BedroomToWashroomEnv(gymnasium.Env):
         index = np.arange(i0, i1)
         quat, gyr, _, _ = self.world.truth_rows(index)
         twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
-        return (float(orientation_departure(quat, twin_quat).max()),
-                float(angular_velocity_departure(quat, gyr, twin_quat, twin_gyr).max()))
+        # sim.labels' formulas per sample in Python floats (a step has two physics samples)
+        per_sample = [departures_at(*rows) for rows in zip(
+            quat.tolist(), gyr.tolist(), twin_quat.tolist(), twin_gyr.tolist(), strict=True)]
+        return (max(d[0] for d in per_sample), max(d[1] for d in per_sample))
 
     def _diverged(self) -> bool:
         d = self.world.data
         w = d.warning
-        bad = (int(w[_BADQACC].number) + int(w[_BADQVEL].number) + int(w[_BADQPOS].number))
-        diverged = bad > self._bad_warnings or not np.isfinite(d.qpos).all()
+        bad = w[_BADQACC].number + w[_BADQVEL].number + w[_BADQPOS].number
+        diverged = bad > self._bad_warnings or (not math.isfinite(d.qpos.sum())  # fast path
+                                                and not np.isfinite(d.qpos).all())
         self._bad_warnings = bad
         return bool(diverged)
 

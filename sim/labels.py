@@ -21,6 +21,7 @@ no minimum duration), while ``unsafe_orientation`` covers it continuously.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -119,6 +120,32 @@ def angular_velocity_departure(quat_a: np.ndarray, gyr_a: np.ndarray, quat_b: np
     dx, dy, dz = ax - bx, ay - by, az - bz
     return np.sqrt(dx * dx + dy * dy + dz * dz)
 
+
+
+def departures_at(quat_a, gyr_a, quat_b, gyr_b) -> tuple[float, float]:
+    """(rad, rad/s) :func:`orientation_departure` and :func:`angular_velocity_departure` of one
+    sample (each argument a sequence of floats: w, x, y, z and x, y, z), the same operations in
+    the same order in Python floats, for a per-step consumer (the Gymnasium env's live label)
+    where array calls would cost more than the arithmetic (tested equal bit for bit)."""
+    aw, ax, ay, az = quat_a
+    bw, bx, by, bz = quat_b
+    w = bw * aw + bx * ax + by * ay + bz * az
+    x = bw * ax - bx * aw - by * az + bz * ay
+    y = bw * ay + bx * az - by * aw - bz * ax
+    z = bw * az - bx * ay + by * ax - bz * aw
+    theta = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+    ox, oy, oz = _to_world_at(aw, ax, ay, az, *gyr_a)
+    px, py, pz = _to_world_at(bw, bx, by, bz, *gyr_b)
+    dx, dy, dz = ox - px, oy - py, oz - pz
+    return theta, math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def _to_world_at(w, ux, uy, uz, vx, vy, vz) -> tuple[float, float, float]:
+    """:func:`_to_world` of one vector, in Python floats."""
+    tx, ty, tz = _cross(ux, uy, uz, vx, vy, vz)
+    tx, ty, tz = 2.0 * tx, 2.0 * ty, 2.0 * tz
+    cx, cy, cz = _cross(ux, uy, uz, tx, ty, tz)
+    return vx + w * tx + cx, vy + w * ty + cy, vz + w * tz + cz
 
 def velocity_departure(truth: ImuTruth, twin: ImuTruth) -> np.ndarray:
     """(N,) rad/s, norm of the difference of the two world-frame angular velocities."""

@@ -18,6 +18,9 @@ object. Mutual induction between objects is neglected (they are metres apart).
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from psm.contract import DEG
@@ -72,6 +75,36 @@ def field_at(env: MagneticEnvironmentConfig, points_w: np.ndarray) -> np.ndarray
         )
     return total
 
+
+
+@functools.lru_cache(maxsize=8)
+def _point_sources(env: MagneticEnvironmentConfig) -> tuple[tuple[float, ...], tuple]:
+    """(geomagnetic field µT, per object (centre m, radius m, moment A·m²)) as Python floats."""
+    b_geo = geomagnetic_field_enu(env)
+    spheres = tuple((tuple(map(float, dipole.position_w)), float(dipole.radius_m),
+                     tuple(dipole_moment(dipole, b_geo).tolist())) for dipole in env.iron)
+    return tuple(b_geo.tolist()), spheres
+
+
+def field_at_point(env: MagneticEnvironmentConfig, x: float, y: float, z: float
+                   ) -> tuple[float, float, float]:
+    """µT, :func:`field_at` at the one world point (x, y, z) m, in Python floats (no array
+    work: a few µs, for a streaming consumer that needs one point per magnetometer sample,
+    ``sim.sensor_stream``). The same formulas as :func:`sphere_field`; the result agrees with
+    :func:`field_at` to rounding (``tests/test_magnetic.py``)."""
+    (bx, by, bz), spheres = _point_sources(env)
+    for (cx, cy, cz), radius, (mx, my, mz) in spheres:
+        rx, ry, rz = x - cx, y - cy, z - cz
+        dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if dist >= radius:
+            ux, uy, uz = rx / dist, ry / dist, rz / dist
+            um = 3.0 * (ux * mx + uy * my + uz * mz)
+            k = MU0_OVER_4PI / dist**3 / _T_PER_UT
+            bx, by, bz = bx + k * (um * ux - mx), by + k * (um * uy - my), bz + k * (um * uz - mz)
+        else:
+            k = 2.0 * MU0_OVER_4PI / radius**3 / _T_PER_UT
+            bx, by, bz = bx + k * mx, by + k * my, bz + k * mz
+    return bx, by, bz
 
 # Iron of the rooms. The datasheet of a bed or a radiator gives no magnetic moment, so these are
 # order-of-magnitude assumptions: steel volume from a plausible mass (7870 kg/m³), an effective
