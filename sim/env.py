@@ -255,6 +255,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
             self._pmap = load_default_map()
         f, tq = self.config.max_force_n, self.config.max_torque_nm
         self._action_bound = np.array([f, f, f, tq, tq, tq])
+        self._zero_action = np.zeros(6)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         self.observation_space = self._observation_space()
         self._base_seed: int | None = None
@@ -304,12 +305,19 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self.perturbations = run.perturbations
         world = run.world
         t = np.arange(world.n_intervals * world.substeps) * self.model.opt.timestep
-        self._segment_index = self.plan.segment_index(t)
-        self._event_index = np.full(world.n_intervals, -1, dtype=np.int64)
+        # per interval: the segment of its last physics sample, the stumble acting from its start
+        names = np.array(SEGMENTS, dtype=object)
+        self._segment_names = names[self.plan.segment_index(
+            t[world.substeps - 1::world.substeps])].tolist()
+        event_index = np.full(world.n_intervals, -1, dtype=np.int64)
         # the start of each interval as the clock reads it (world.time - control_dt)
         starts = np.arange(1, world.n_intervals + 1) * world.control_dt - world.control_dt
         for k, p in enumerate(self.perturbations):
-            self._event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+            event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+        kinds = np.array([p.kind for p in self.perturbations] + ["none"], dtype=object)
+        self._event_names = kinds[event_index].tolist()  # -1: the last, "none"
+        self._warning_stats = tuple(world.data.warning[k] for k in (_BADQACC, _BADQVEL,
+                                                                    _BADQPOS))
         self._sensor = affine_sensor(t, self.sensor_config, lambda: stream(seq, "sensor"))
         self._packets = list(zip(self._sensor.truth_index.tolist(),
                                  self._sensor.mag_truth_index.tolist(),
@@ -319,6 +327,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self._sample = np.zeros(9)
         self._sample_t = math.nan
         self._psm = None
+        self._twin: World | None = None  # the run's twin world, once forked
         self._estimate = None
         if self._run_psm:
             self._psm = build_psm(rate_hz=link_rate_hz(self.sensor_config),
@@ -340,13 +349,16 @@ class BedroomToWashroomEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((6,), (1, 6)):
             raise ValueError(f"action must have 6 components; got shape {action.shape}")
+        values = action.reshape(6).tolist()
         # a finite sum means every component is finite (a NaN or an infinity would carry over)
-        if not math.isfinite(action.sum()) and not np.isfinite(action).all():
-            raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
-        action = np.minimum(np.maximum(action.reshape(6), -1.0), 1.0)  # np.clip to [-1, 1]
-        wrench = action * self._action_bound  # N (force), N·m (torque)
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite; got {values}")
+        values = [min(max(x, -1.0), 1.0) for x in values]  # np.clip(action, -1, 1)
+        action = np.array(values) if any(values) else self._zero_action
+        extra = None if action is self._zero_action else self._assistance(
+            action * self._action_bound)  # N (force), N·m (torque)
         i0 = world.interval * world.substeps
-        self.run.step(self._assistance(wrench))
+        self.run.step(extra)
         self._elapsed_steps += 1
         i1 = world.interval * world.substeps
         terminated = world.done
@@ -373,8 +385,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
             **terms, "t": world.time, "key": dict(self._key_dict),
             "truth": {"quat_ws": quat.copy(), "gyr": gyr.copy(), "acc": acc.copy(),
                       "pos_w": pos.copy()},
-            "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
-            "event": self._event(world.interval - 1),
+            "segment": self._segment_names[world.interval - 1],
+            "event": self._event_names[world.interval - 1],
             "orientation_departure_rad": d_theta, "velocity_departure_rad_s": d_omega,
             "unsafe_orientation": unsafe_o, "unsafe_velocity": unsafe_v, "unsafe": unsafe,
             "new_samples": new, "sample_t": self._sample_t,
@@ -399,10 +411,6 @@ class BedroomToWashroomEnv(gymnasium.Env):
             return None
         zero = Disturbance.zero()
         return dataclasses.replace(zero, wrench_w=wrench)
-
-    def _event(self, interval: int) -> str:
-        k = int(self._event_index[interval])
-        return "none" if k < 0 else self.perturbations[k].kind
 
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
@@ -431,20 +439,27 @@ class BedroomToWashroomEnv(gymnasium.Env):
     def _departures(self, i0: int, i1: int) -> tuple[float, float]:
         """Max over the truth samples ``i0 .. i1 - 1`` of the trunk's departure from its twin
         (rad, rad/s): exactly 0 before the branch, where the run is its twin."""
-        if self.run.branch is None:
+        run, world = self.run, self.world
+        if run.branch is None:
             return 0.0, 0.0
-        index = np.arange(i0, i1)
-        quat, gyr, _, _ = self.world.truth_rows(index)
-        twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
+        twin = self._twin
+        if twin is None or twin.interval < world.interval:  # simulate it ahead, 1 s at a time
+            run.twin_rows(np.arange(i0, i1), ahead=TWIN_AHEAD_INTERVALS)
+            twin = self._twin = run.twin_world()
         # sim.labels' formulas per sample in Python floats (a step has two physics samples)
-        per_sample = [departures_at(*rows) for rows in zip(
-            quat.tolist(), gyr.tolist(), twin_quat.tolist(), twin_gyr.tolist(), strict=True)]
-        return (max(d[0] for d in per_sample), max(d[1] for d in per_sample))
+        thetas, omegas = [], []
+        for i in range(i0, i1):
+            quat, gyr, _, _ = world.truth_at(i)
+            twin_quat, twin_gyr, _, _ = twin.truth_at(i)
+            theta, omega = departures_at(quat.tolist(), gyr.tolist(), twin_quat.tolist(),
+                                         twin_gyr.tolist())
+            thetas.append(theta)
+            omegas.append(omega)
+        return _max(thetas), _max(omegas)
 
     def _diverged(self) -> bool:
         d = self.world.data
-        w = d.warning
-        bad = w[_BADQACC].number + w[_BADQVEL].number + w[_BADQPOS].number
+        bad = sum(w.number for w in self._warning_stats)
         diverged = bad > self._bad_warnings or (not math.isfinite(d.qpos.sum())  # fast path
                                                 and not np.isfinite(d.qpos).all())
         self._bad_warnings = bad
@@ -518,6 +533,11 @@ class BedroomToWashroomEnv(gymnasium.Env):
     def dt(self) -> float:
         """Duration of one step, s (the control interval)."""
         return CONTROL_DT_S
+
+
+def _max(values: list[float]) -> float:
+    """``max(values)``, NaN if any is NaN (as ``numpy.max``)."""
+    return math.nan if math.isnan(sum(values)) else max(values)
 
 
 def _render_size(width: Any, height: Any) -> tuple[int, int]:

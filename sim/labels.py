@@ -125,15 +125,17 @@ def angular_velocity_departure(quat_a: np.ndarray, gyr_a: np.ndarray, quat_b: np
 def departures_at(quat_a, gyr_a, quat_b, gyr_b) -> tuple[float, float]:
     """(rad, rad/s) :func:`orientation_departure` and :func:`angular_velocity_departure` of one
     sample (each argument a sequence of floats: w, x, y, z and x, y, z), the same operations in
-    the same order in Python floats, for a per-step consumer (the Gymnasium env's live label)
-    where array calls would cost more than the arithmetic (tested equal bit for bit)."""
+    the same order in Python floats (the arctangent NumPy's), for a per-step consumer (the
+    Gymnasium env's live label) where array calls would cost more than the arithmetic (equal
+    bit for bit, ``tests/test_env_trial.py``)."""
     aw, ax, ay, az = quat_a
     bw, bx, by, bz = quat_b
     w = bw * aw + bx * ax + by * ay + bz * az
     x = bw * ax - bx * aw - by * az + bz * ay
     y = bw * ay + bx * az - by * aw - bz * ax
     z = bw * az - bx * ay + by * ax - bz * aw
-    theta = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+    # NumPy's arctan2 (its vectorised loop can differ from libm's atan2 in the last bit)
+    theta = 2.0 * float(np.arctan2(math.sqrt(x * x + y * y + z * z), abs(w)))
     ox, oy, oz = _to_world_at(aw, ax, ay, az, *gyr_a)
     px, py, pz = _to_world_at(bw, bx, by, bz, *gyr_b)
     dx, dy, dz = ox - px, oy - py, oz - pz

@@ -41,6 +41,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -93,29 +94,14 @@ class AffineSensor:
 
     def sample_row(self, j: int, acc_true: np.ndarray, gyr_true: np.ndarray,
                    mag_site) -> np.ndarray:
-        """Packet ``j`` as one new (9,) row (acc m/s², gyr rad/s, mag µT; see :meth:`sample`):
-        the affine map, then the register stage (saturation, quantisation; pointwise, as
-        ``sim.bno055.stages.saturate`` and ``quantise``) on the nine values at once with per-axis
-        limits and LSBs."""
-        v = self._input
-        v[_ACC] = acc_true
-        v[_GYR] = gyr_true
-        v[_MAG] = mag_site
-        row = self.matrix[j] @ v
-        row += self.offset[j]
+        """Packet ``j`` as one new (9,) row (acc m/s², gyr rad/s, mag µT; see :meth:`sample`;
+        ``mag_site`` a (3,) array or three floats): the affine map, then the register stage
+        (saturation, quantisation; pointwise, as ``sim.bno055.stages.saturate`` and
+        ``quantise``) with per-axis limits and LSBs, in one compiled call (about 2 µs)."""
         limits, lsb, saturate, quantise = self._register_stage
-        if saturate:  # np.clip(row, -limits, limits), without its Python wrapper
-            np.minimum(np.maximum(row, -limits, out=row), limits, out=row)
-        if quantise:  # stages.quantise: int16 counts of the nearest LSB, back in SI
-            counts = np.rint(row * lsb)
-            np.minimum(np.maximum(counts, stages.INT16_MIN, out=counts), stages.INT16_MAX,
-                       out=counts)
-            row = counts.astype(np.int64) / lsb
-        return row
-
-    @functools.cached_property
-    def _input(self) -> np.ndarray:
-        return np.zeros(9)
+        mx, my, mz = mag_site
+        return _packet_row(self.matrix, self.offset, j, acc_true, gyr_true,
+                           (float(mx), float(my), float(mz)), limits, lsb, saturate, quantise)
 
     @functools.cached_property
     def _register_stage(self) -> tuple[np.ndarray, np.ndarray, bool, bool]:
@@ -129,6 +115,32 @@ class AffineSensor:
                                  [mcfg.range_xy_ut, mcfg.range_xy_ut, mcfg.range_z_ut]])
         return (limits, np.repeat([lsb.acc, lsb.gyr, lsb.mag], 3).astype(float),
                 cfg.output.saturate, cfg.output.quantise)
+
+
+@numba.njit(cache=True)
+def _packet_row(matrix, offset, j, acc, gyr, mag, limits, lsb, saturate, quantise):
+    """:meth:`AffineSensor.sample_row` (the nine inputs in order acc, gyr, mag; each output
+    ``sum_c matrix[j, r, c] v[c] + offset[j, r]``, then ``stages.saturate``'s clip and
+    ``stages.quantise``'s rounding to the nearest int16 count, half to even, back in SI)."""
+    v = np.empty(9)
+    for k in range(3):
+        v[k] = acc[k]
+        v[3 + k] = gyr[k]
+    v[6], v[7], v[8] = mag
+    out = np.empty(9)
+    for r in range(9):
+        x = 0.0
+        for c in range(9):
+            x += matrix[j, r, c] * v[c]
+        x += offset[j, r]
+        if saturate:
+            x = min(max(x, -limits[r]), limits[r])
+        if quantise:
+            counts = min(max(np.rint(x * lsb[r]), float(stages.INT16_MIN)),
+                         float(stages.INT16_MAX))
+            x = np.int64(counts) / lsb[r]
+        out[r] = x
+    return out
 
 
 def link_rate_hz(config: SensorConfig) -> float:

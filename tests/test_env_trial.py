@@ -95,3 +95,24 @@ def test_an_assisted_episode_departs_from_its_twin_which_is_the_unassisted_trial
     assert not np.array_equal(got.truth.gyr, clean.truth.gyr[:n])
     assert got.labels.unsafe.any()
     env.close()
+
+
+def test_the_live_departures_are_the_labels_formulas_bit_for_bit():
+    """sim.labels.departures_at (one sample, Python floats: the env's live label) gives exactly
+    the array functions' values, on a perturbed trial against its twin and on unnormalised,
+    random quaternions."""
+    from sim.labels import angular_velocity_departure, departures_at, orientation_departure
+    from sim.trial import TrialKey
+
+    trial = simulate_trial(TrialKey("p2", "fast", seed=4, perturb=True))
+    a, b = trial.truth, trial.twin_truth
+    rng = np.random.default_rng(9)  # test inputs
+    qa = np.concatenate([a.quat_ws, rng.normal(size=(500, 4))])
+    qb = np.concatenate([b.quat_ws, rng.normal(size=(500, 4))])
+    ga = np.concatenate([a.gyr, rng.normal(scale=3.0, size=(500, 3))])
+    gb = np.concatenate([b.gyr, rng.normal(scale=3.0, size=(500, 3))])
+    got = np.array([departures_at(*rows) for rows in zip(qa.tolist(), ga.tolist(), qb.tolist(),
+                                                         gb.tolist(), strict=True)])
+    np.testing.assert_array_equal(got[:, 0], orientation_departure(qa, qb))
+    np.testing.assert_array_equal(got[:, 1], angular_velocity_departure(qa, ga, qb, gb))
+    assert got[: len(a.t), 0].max() > 0.1  # the stumble departs
