@@ -119,7 +119,7 @@ from sim.participants import PARTICIPANTS, get_participant
 from sim.seeding import stream
 from sim.sensor_stream import affine_sensor, link_rate_hz, site_field_at
 from sim.trial import SimulationConfig, TrialKey, TrialRun
-from sim.world import CONTROL_DT_S, Disturbance, World, build_model
+from sim.world import CONTROL_DT_S, NO_DISTURBANCE, Disturbance, World, build_model
 
 ENV_ID = "psm_testbed/BedroomToWashroom-v0"
 MAX_EPISODE_STEPS = 8000
@@ -409,8 +409,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
         it to any stumble's); ``None`` for no assistance: exactly the unassisted trial."""
         if not wrench.any():
             return None
-        zero = Disturbance.zero()
-        return dataclasses.replace(zero, wrench_w=wrench)
+        zero = NO_DISTURBANCE  # (its arrays are only read)
+        return Disturbance(wrench, zero.pelvis_shift_w, zero.pelvis_rotvec_w, zero.ctrl_offset)
 
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
