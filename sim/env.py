@@ -479,14 +479,12 @@ class BedroomToWashroomEnv(gymnasium.Env):
         return self.run.finish()
 
     def _observation(self) -> np.ndarray:
-        obs = self._sample
-        if self.config.include_psm:
-            e = self._estimate
-            extra = (np.zeros(4) if e is None else
-                     np.array([e.E_theta, e.E_omega, LEVELS.index(e.level_theta),
-                               LEVELS.index(e.level_omega)], dtype=float))
-            obs = np.concatenate([obs, extra])
-        return obs.astype(np.float64, copy=True)
+        if not self.config.include_psm:
+            return self._sample.astype(np.float64, copy=True)
+        e = self._estimate
+        extra = ([0.0, 0.0, 0.0, 0.0] if e is None else
+                 [e.E_theta, e.E_omega, LEVELS.index(e.level_theta), LEVELS.index(e.level_omega)])
+        return np.array(self._sample.tolist() + extra, dtype=np.float64)
 
     # -- rendering -------------------------------------------------------------------------
 

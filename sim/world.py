@@ -247,6 +247,15 @@ class Disturbance:
 NO_DISTURBANCE = Disturbance.zero()
 
 
+def _wrench_only(disturbance: Disturbance) -> bool:
+    """Whether ``disturbance``'s pelvis shift, rotation and reference offsets are
+    :data:`NO_DISTURBANCE`'s own (+0.0) arrays, so that only its wrench (and foot friction)
+    acts."""
+    return (disturbance.pelvis_shift_w is NO_DISTURBANCE.pelvis_shift_w
+            and disturbance.pelvis_rotvec_w is NO_DISTURBANCE.pelvis_rotvec_w
+            and disturbance.ctrl_offset is NO_DISTURBANCE.ctrl_offset)
+
+
 def rotvec_to_quat(rotvec: np.ndarray) -> np.ndarray:
     """(n, 4) unit quaternions (w, x, y, z) of rotation vectors ``rotvec`` (n, 3), rad."""
     angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
@@ -516,7 +525,13 @@ class World:
         i0 = self.interval * self.substeps
         i1 = i0 + self.substeps
         ctrl, pos, quat = p.ctrl[i0:i1], p.pelvis_pos[i0:i1], p.pelvis_quat[i0:i1]
-        if prev is not NO_DISTURBANCE or new is not NO_DISTURBANCE:
+        if (prev is not NO_DISTURBANCE or new is not NO_DISTURBANCE) and _wrench_only(prev) \
+                and _wrench_only(new) and (quat.all() or not np.signbit(quat[quat == 0.0]).any()):
+            # only a wrench (e.g. the Gymnasium env's assistance): the ramps below would add
+            # +0.0 and multiply by the identity quaternion (1, +0, +0, +0), which is exactly
+            # this (the product changes no component but a -0.0 one)
+            pos, ctrl = pos + 0.0, ctrl + 0.0
+        elif prev is not NO_DISTURBANCE or new is not NO_DISTURBANCE:
             r = self._ramp[:, None]
             pos = pos + prev.pelvis_shift_w + r * (new.pelvis_shift_w - prev.pelvis_shift_w)
             rotvec = prev.pelvis_rotvec_w + r * (new.pelvis_rotvec_w - prev.pelvis_rotvec_w)

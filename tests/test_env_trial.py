@@ -116,3 +116,33 @@ def test_the_live_departures_are_the_labels_formulas_bit_for_bit():
     np.testing.assert_array_equal(got[:, 0], orientation_departure(qa, qb))
     np.testing.assert_array_equal(got[:, 1], angular_velocity_departure(qa, ga, qb, gb))
     assert got[: len(a.t), 0].max() > 0.1  # the stumble departs
+
+
+def test_a_wrench_only_interval_steps_as_the_full_disturbance_ramp():
+    """sim.world.World.step's shortcut for a disturbance that is only a wrench on
+    NO_DISTURBANCE's zero arrays (the env's assistance) is bit for bit the ramp it skips (the same
+    wrench with zero arrays of its own), through switches to and from no disturbance."""
+    from sim.trial import TrialKey, TrialRun
+    from sim.world import NO_DISTURBANCE, Disturbance
+
+    rng = np.random.default_rng(2)  # test wrenches
+    worlds = [TrialRun(TrialKey("p1", "fast", seed=2)).world for _ in range(2)]
+    nu = NO_DISTURBANCE.ctrl_offset.shape[0]
+    q = worlds[0].plan.pelvis_quat
+    # the pelvis targets cover rows without a zero, with +0.0 and with -0.0 components
+    assert (q != 0).all(axis=1).any() and ((q == 0) & np.signbit(q)).any()
+    for k in range(worlds[0].n_intervals):
+        wrench = None if k % 50 < 10 else rng.uniform(-100.0, 100.0, size=6)
+        for world, shared in zip(worlds, (True, False), strict=True):
+            d = None if wrench is None else Disturbance(
+                wrench, *((NO_DISTURBANCE.pelvis_shift_w, NO_DISTURBANCE.pelvis_rotvec_w,
+                           NO_DISTURBANCE.ctrl_offset) if shared
+                          else (np.zeros(3), np.zeros(3), np.zeros(nu))))
+            world.step(d)
+    fast, full = worlds
+    for name in ("quat_ws", "gyr", "acc", "pos_w"):
+        np.testing.assert_array_equal(getattr(fast.truth(), name), getattr(full.truth(), name))
+    np.testing.assert_array_equal(fast.qpos(), full.qpos())
+    clean = TrialRun(TrialKey("p1", "fast", seed=2)).world
+    clean.advance(clean.n_intervals)
+    assert not np.array_equal(fast.truth().gyr, clean.truth().gyr)  # the wrenches acted
