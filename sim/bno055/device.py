@@ -31,6 +31,9 @@ from .units import register_lsb
 
 # One random stream per stage, spawned in this fixed order (append only: reordering would change
 # every existing recording). A stage that is switched off draws nothing from any other's stream.
+# sim.sensor_stream.affine_sensor draws the same stages (same streams, functions and order) to
+# stream this chain packet by packet: a change to the chain below must be made there too
+# (tests/test_sensor_stream.py compares the two for every preset).
 STREAMS: tuple[str, ...] = (
     "clock",
     "mounting",
