@@ -17,8 +17,9 @@ load average is printed); wall-clock times are printed, never written into any r
   scoring) for a clean and a perturbed trial;
 * the PSM against the orientation filter alone on the same samples (VQF's compiled
   ``updateBatch``, and ``VQF.update`` per sample from Python);
-* a Gymnasium env step (``sim.env.BedroomToWashroomEnv``, zero action, PSM off and on) and its
-  reset against one control interval of ``simulate_trial`` (the same 10 ms of the same trial);
+* a Gymnasium env step (``sim.env.BedroomToWashroomEnv``, a whole perturbed episode: zero action
+  with the PSM off and on, random actions) and its reset against one control interval of
+  ``simulate_trial`` of the same trial (:func:`env_rates`, CPU time);
 * the benchmark (``scenarios.benchmark``, every participant and speed, ``--many-trials`` each)
   with 1 worker, 2 workers against 1 (parallel efficiency) and a Dask ``LocalCluster`` of 2
   against the 2-worker pool, in alternating rounds; the memory of a worker;
@@ -56,8 +57,6 @@ PARTICIPANT_CHOICES = ("p1", "p2", "p3", "p4", "p5")
 SPEED_CHOICES = ("slow", "medium", "fast")
 """``sim.participants.PARTICIPANTS`` and ``sim.motions.SPEEDS``, spelled here so that ``--help``
 imports no simulation (``tests/test_speed.py`` checks that they agree)."""
-ENV_STEPS = 400
-"""Env steps timed per measurement (4 s of simulated motion)."""
 
 
 @dataclass(frozen=True)
@@ -184,6 +183,71 @@ def pair_memory(task) -> dict:
 
     scenarios.benchmark.evaluate_pair(task)
     return imports_memory()
+
+
+ENV_CASES: dict[str, tuple[dict, bool]] = {
+    "psm_off": ({"psm_risk_cost_weight": 0.0}, False),
+    "psm_on": ({"include_psm": True}, False),
+    "random_action": ({"psm_risk_cost_weight": 0.0}, True),
+}
+"""Per case of :func:`env_rates`: ``sim.env`` keywords and whether the actions are random;
+perturbed, as the env's default. Zero actions run as the testbed trial (its twin forked at the
+stumble); random actions (uniform in [-0.2, 0.2], from a seeded generator) fork the twin at
+t = 0."""
+
+
+@dataclass(frozen=True)
+class EnvRate:
+    """One env configuration: ``steps`` in ``step_s`` and the ``reset_s`` before them, and one
+    control interval of ``simulate_trial`` of the same trial (``interval_s``), CPU s."""
+
+    steps: int
+    step_s: float
+    reset_s: float
+    interval_s: float
+
+    @property
+    def rate(self) -> float:
+        return self.steps / self.step_s
+
+
+def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRate]:
+    """Steps/s over one whole episode and the reset's time of each of :data:`ENV_CASES`, in CPU
+    time of the calling thread (``time.thread_time``: one core's work, even on a busy machine);
+    a warm-up episode first (numba, the model). Beside them, the CPU time of one control interval
+    of ``simulate_trial`` of the same (perturbed) trial, best of 3."""
+    from sim.env import BedroomToWashroomEnv
+    from sim.trial import TrialKey, simulate_trial
+
+    key = TrialKey(participant=participant, speed=speed, seed=seed + 1, trial=0, perturb=True)
+    best = float("inf")
+    for _ in range(3):
+        gc.collect()
+        t0 = time.thread_time()
+        trial = simulate_trial(key)
+        best = min(best, time.thread_time() - t0)
+    interval_s = best / (len(trial.qpos) - 1)
+    out = {}
+    for name, (kwargs, random_actions) in ENV_CASES.items():
+        env = BedroomToWashroomEnv(speed=speed, participant=participant, **kwargs)
+        env.reset(seed=seed)
+        env.step(np.zeros(6))
+        rng = np.random.default_rng(seed)
+        gc.collect()
+        t0 = time.thread_time()
+        env.reset(seed=seed + 1)
+        t_reset = time.thread_time() - t0
+        actions = (0.2 * rng.uniform(-1.0, 1.0, size=(env.run.n_intervals, 6)) if random_actions
+                   else np.zeros((env.run.n_intervals, 6)))
+        steps, t0 = 0, time.thread_time()
+        while True:
+            _, _, terminated, truncated, _ = env.step(actions[steps])
+            steps += 1
+            if terminated or truncated:
+                break
+        out[name] = EnvRate(steps, time.thread_time() - t0, t_reset, interval_s)
+        env.close()
+    return out
 
 
 # ----- what several lines share, measured once -----
@@ -400,31 +464,10 @@ class Measurements:
         intervals = round(self.trial.duration_s / self.trial.control_dt)
         return self.simulate_s / intervals
 
-    def env_step_s(self, *, psm_on: bool) -> tuple[float, float]:
-        """(s per env step with zero action, s per reset) of the timed trial's env, clean (as
-        the reference interval), the PSM off (no PSM term in the reward) or on."""
-        from sim.env import BedroomToWashroomEnv
-
-        env = BedroomToWashroomEnv(speed=self.key.speed, participant=self.participant,
-                                   perturb=False, include_psm=psm_on,
-                                   psm_risk_cost_weight=0.1 if psm_on else 0.0)
-        zero = np.zeros(env.action_space.shape)
-        reset_s = self.best(lambda: env.reset(seed=0))
-
-        def steps() -> None:
-            env.reset(seed=0)
-            t0 = time.perf_counter()
-            for _ in range(ENV_STEPS):
-                _, _, terminated, truncated, _ = env.step(zero)
-                if terminated or truncated:
-                    raise RuntimeError(f"the env episode ended within {ENV_STEPS} steps")
-            times.append(time.perf_counter() - t0)
-
-        times: list[float] = []
-        for _ in range(self.repeats):
-            steps()
-        env.close()
-        return min(times) / ENV_STEPS, reset_s
+    @cached_property
+    def env(self) -> dict[str, EnvRate]:
+        """:func:`env_rates` of the timed participant and speed."""
+        return env_rates(self.participant, self.key.speed)
 
 
 # ----- the lines, one function each -----
@@ -529,18 +572,25 @@ def end_to_end_perturbed(m: Measurements) -> Line:
                 "with the twin for the labels; target >= 150x real time")
 
 
+def _env_line(m: Measurements, case: str, title: str, target: str) -> Line:
+    r = m.env[case]
+    return Line(title, f"{r.rate:,.0f} steps/s",
+                f"{r.step_s / r.steps / r.interval_s:.1f}x a simulate_trial interval",
+                f"reset {1e3 * r.reset_s:.0f} ms; {r.steps} steps, CPU time{target}")
+
+
 def env_psm_off(m: Measurements) -> Line:
-    step_s, reset_s = m.env_step_s(psm_on=False)
-    return Line("Gymnasium env step, PSM off", f"{1 / step_s:,.0f} steps/s",
-                f"{step_s / m.control_interval_s:.1f}x a simulate_trial interval",
-                f"reset {1e3 * reset_s:.0f} ms (target 50 ms); target 10,000 steps/s")
+    return _env_line(m, "psm_off", "Gymnasium env step, PSM off, zero action",
+                     "; targets 10,000 steps/s, reset 50 ms")
 
 
 def env_psm_on(m: Measurements) -> Line:
-    step_s, _ = m.env_step_s(psm_on=True)
-    return Line("Gymnasium env step, PSM on", f"{1 / step_s:,.0f} steps/s",
-                f"{step_s / m.control_interval_s:.1f}x a simulate_trial interval",
-                "target 5,000 steps/s")
+    return _env_line(m, "psm_on", "Gymnasium env step, PSM on, zero action",
+                     "; target 5,000 steps/s")
+
+
+def env_random_action(m: Measurements) -> Line:
+    return _env_line(m, "random_action", "Gymnasium env step, PSM off, random action", "")
 
 
 def benchmark_one_worker(m: Measurements) -> Line:
@@ -609,8 +659,8 @@ def cold_start(m: Measurements) -> Line:
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
     psm_batch_line, psm_kernel_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
-    env_psm_on, benchmark_one_worker, benchmark_two_workers, benchmark_dask, worker_memory,
-    streaming_memory, process_memory,
+    env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers, benchmark_dask,
+    worker_memory, streaming_memory, process_memory,
 )
 """Every line's function, in report order (the progress bar shows the function's name)."""
 COLD_LINES: tuple[Callable[[Measurements], Line], ...] = (cold_start,)

@@ -113,13 +113,13 @@ from psm.levels import LEVELS
 from psm.model import Sample
 from sim.bno055 import PRESET_NAMES, preset
 from sim.bno055.config import DEG, STANDARD_GRAVITY
-from sim.labels import angular_velocity_departure, orientation_departure
+from sim.labels import departures_at
 from sim.motions import SEGMENTS, SPEEDS
 from sim.participants import PARTICIPANTS, get_participant
 from sim.seeding import stream
-from sim.sensor_stream import affine_sensor, link_rate_hz, site_field
+from sim.sensor_stream import affine_sensor, link_rate_hz, site_field_at
 from sim.trial import SimulationConfig, TrialKey, TrialRun
-from sim.world import CONTROL_DT_S, Disturbance, World, build_model
+from sim.world import CONTROL_DT_S, NO_DISTURBANCE, Disturbance, World, build_model
 
 ENV_ID = "psm_testbed/BedroomToWashroom-v0"
 MAX_EPISODE_STEPS = 8000
@@ -255,6 +255,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
             self._pmap = load_default_map()
         f, tq = self.config.max_force_n, self.config.max_torque_nm
         self._action_bound = np.array([f, f, f, tq, tq, tq])
+        self._zero_action = np.zeros(6)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         self.observation_space = self._observation_space()
         self._base_seed: int | None = None
@@ -304,21 +305,29 @@ class BedroomToWashroomEnv(gymnasium.Env):
         self.perturbations = run.perturbations
         world = run.world
         t = np.arange(world.n_intervals * world.substeps) * self.model.opt.timestep
-        self._segment_index = self.plan.segment_index(t)
-        self._event_index = np.full(world.n_intervals, -1, dtype=np.int64)
+        # per interval: the segment of its last physics sample, the stumble acting from its start
+        names = np.array(SEGMENTS, dtype=object)
+        self._segment_names = names[self.plan.segment_index(
+            t[world.substeps - 1::world.substeps])].tolist()
+        event_index = np.full(world.n_intervals, -1, dtype=np.int64)
         # the start of each interval as the clock reads it (world.time - control_dt)
         starts = np.arange(1, world.n_intervals + 1) * world.control_dt - world.control_dt
         for k, p in enumerate(self.perturbations):
-            self._event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+            event_index[(starts >= p.onset_s) & (starts < p.onset_s + p.duration_s)] = k
+        kinds = np.array([p.kind for p in self.perturbations] + ["none"], dtype=object)
+        self._event_names = kinds[event_index].tolist()  # -1: the last, "none"
+        self._warning_stats = tuple(world.data.warning[k] for k in (_BADQACC, _BADQVEL,
+                                                                    _BADQPOS))
         self._sensor = affine_sensor(t, self.sensor_config, lambda: stream(seq, "sensor"))
         self._packets = list(zip(self._sensor.truth_index.tolist(),
                                  self._sensor.mag_truth_index.tolist(),
                                  self._sensor.t_receive.tolist(), strict=True))
-        self._mag_site: tuple[int, np.ndarray] = (-1, np.zeros(3))
+        self._mag_site: tuple[int, tuple[float, float, float]] = (-1, (0.0, 0.0, 0.0))
         self._next_packet = 0
         self._sample = np.zeros(9)
         self._sample_t = math.nan
         self._psm = None
+        self._twin: World | None = None  # the run's twin world, once forked
         self._estimate = None
         if self._run_psm:
             self._psm = build_psm(rate_hz=link_rate_hz(self.sensor_config),
@@ -340,12 +349,16 @@ class BedroomToWashroomEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((6,), (1, 6)):
             raise ValueError(f"action must have 6 components; got shape {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action must be finite; got {action.reshape(6).tolist()}")
-        action = np.clip(action.reshape(6), -1.0, 1.0)
-        wrench = action * self._action_bound  # N (force), N·m (torque)
+        values = action.reshape(6).tolist()
+        # a finite sum means every component is finite (a NaN or an infinity would carry over)
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite; got {values}")
+        values = [min(max(x, -1.0), 1.0) for x in values]  # np.clip(action, -1, 1)
+        action = np.array(values) if any(values) else self._zero_action
+        extra = None if action is self._zero_action else self._assistance(
+            action * self._action_bound)  # N (force), N·m (torque)
         i0 = world.interval * world.substeps
-        self.run.step(self._assistance(wrench))
+        self.run.step(extra)
         self._elapsed_steps += 1
         i1 = world.interval * world.substeps
         terminated = world.done
@@ -372,8 +385,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
             **terms, "t": world.time, "key": dict(self._key_dict),
             "truth": {"quat_ws": quat.copy(), "gyr": gyr.copy(), "acc": acc.copy(),
                       "pos_w": pos.copy()},
-            "segment": SEGMENTS[int(self._segment_index[i1 - 1])],
-            "event": self._event(world.interval - 1),
+            "segment": self._segment_names[world.interval - 1],
+            "event": self._event_names[world.interval - 1],
             "orientation_departure_rad": d_theta, "velocity_departure_rad_s": d_omega,
             "unsafe_orientation": unsafe_o, "unsafe_velocity": unsafe_v, "unsafe": unsafe,
             "new_samples": new, "sample_t": self._sample_t,
@@ -396,12 +409,8 @@ class BedroomToWashroomEnv(gymnasium.Env):
         it to any stumble's); ``None`` for no assistance: exactly the unassisted trial."""
         if not wrench.any():
             return None
-        zero = Disturbance.zero()
-        return dataclasses.replace(zero, wrench_w=wrench)
-
-    def _event(self, interval: int) -> str:
-        k = int(self._event_index[interval])
-        return "none" if k < 0 else self.perturbations[k].kind
+        zero = NO_DISTURBANCE  # (its arrays are only read)
+        return Disturbance(wrench, zero.pelvis_shift_w, zero.pelvis_rotvec_w, zero.ctrl_offset)
 
     def _deliver(self, n_simulated: int, *, flush: bool) -> int:
         """Hand every packet received by now (all of them at the end) to the observation and
@@ -416,7 +425,7 @@ class BedroomToWashroomEnv(gymnasium.Env):
                 break
             if self._mag_site[0] != h:  # the magnetometer holds its sample for several packets
                 quat, _, _, pos = world.truth_at(h)
-                self._mag_site = (h, site_field(s.config, quat, pos)[0])
+                self._mag_site = (h, site_field_at(s.config, quat.tolist(), pos.tolist()))
             _, gyr, acc, _ = world.truth_at(i)
             self._sample = row = s.sample_row(j, acc, gyr, self._mag_site[1])
             self._sample_t = t_receive
@@ -430,19 +439,29 @@ class BedroomToWashroomEnv(gymnasium.Env):
     def _departures(self, i0: int, i1: int) -> tuple[float, float]:
         """Max over the truth samples ``i0 .. i1 - 1`` of the trunk's departure from its twin
         (rad, rad/s): exactly 0 before the branch, where the run is its twin."""
-        if self.run.branch is None:
+        run, world = self.run, self.world
+        if run.branch is None:
             return 0.0, 0.0
-        index = np.arange(i0, i1)
-        quat, gyr, _, _ = self.world.truth_rows(index)
-        twin_quat, twin_gyr, _, _ = self.run.twin_rows(index, ahead=TWIN_AHEAD_INTERVALS)
-        return (float(orientation_departure(quat, twin_quat).max()),
-                float(angular_velocity_departure(quat, gyr, twin_quat, twin_gyr).max()))
+        twin = self._twin
+        if twin is None or twin.interval < world.interval:  # simulate it ahead, 1 s at a time
+            run.twin_rows(np.arange(i0, i1), ahead=TWIN_AHEAD_INTERVALS)
+            twin = self._twin = run.twin_world()
+        # sim.labels' formulas per sample in Python floats (a step has two physics samples)
+        thetas, omegas = [], []
+        for i in range(i0, i1):
+            quat, gyr, _, _ = world.truth_at(i)
+            twin_quat, twin_gyr, _, _ = twin.truth_at(i)
+            theta, omega = departures_at(quat.tolist(), gyr.tolist(), twin_quat.tolist(),
+                                         twin_gyr.tolist())
+            thetas.append(theta)
+            omegas.append(omega)
+        return _max(thetas), _max(omegas)
 
     def _diverged(self) -> bool:
         d = self.world.data
-        w = d.warning
-        bad = (int(w[_BADQACC].number) + int(w[_BADQVEL].number) + int(w[_BADQPOS].number))
-        diverged = bad > self._bad_warnings or not np.isfinite(d.qpos).all()
+        bad = sum(w.number for w in self._warning_stats)
+        diverged = bad > self._bad_warnings or (not math.isfinite(d.qpos.sum())  # fast path
+                                                and not np.isfinite(d.qpos).all())
         self._bad_warnings = bad
         return bool(diverged)
 
@@ -460,14 +479,12 @@ class BedroomToWashroomEnv(gymnasium.Env):
         return self.run.finish()
 
     def _observation(self) -> np.ndarray:
-        obs = self._sample
-        if self.config.include_psm:
-            e = self._estimate
-            extra = (np.zeros(4) if e is None else
-                     np.array([e.E_theta, e.E_omega, LEVELS.index(e.level_theta),
-                               LEVELS.index(e.level_omega)], dtype=float))
-            obs = np.concatenate([obs, extra])
-        return obs.astype(np.float64, copy=True)
+        if not self.config.include_psm:
+            return self._sample.astype(np.float64, copy=True)
+        e = self._estimate
+        extra = ([0.0, 0.0, 0.0, 0.0] if e is None else
+                 [e.E_theta, e.E_omega, LEVELS.index(e.level_theta), LEVELS.index(e.level_omega)])
+        return np.array(self._sample.tolist() + extra, dtype=np.float64)
 
     # -- rendering -------------------------------------------------------------------------
 
@@ -514,6 +531,11 @@ class BedroomToWashroomEnv(gymnasium.Env):
     def dt(self) -> float:
         """Duration of one step, s (the control interval)."""
         return CONTROL_DT_S
+
+
+def _max(values: list[float]) -> float:
+    """``max(values)``, NaN if any is NaN (as ``numpy.max``)."""
+    return math.nan if math.isnan(sum(values)) else max(values)
 
 
 def _render_size(width: Any, height: Any) -> tuple[int, int]:

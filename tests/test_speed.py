@@ -53,7 +53,8 @@ def test_the_report_has_every_issue_figure():
     assert set(names) >= {"raw_c_loop", "raw_replay", "simulation_clean", "simulation_perturbed",
                           "sensor", "psm_streaming_line", "psm_batch_line", "psm_kernel_line",
                           "end_to_end_clean", "end_to_end_perturbed", "env_psm_off",
-                          "env_psm_on", "benchmark_one_worker", "benchmark_two_workers",
+                          "env_psm_on", "env_random_action", "benchmark_one_worker",
+                          "benchmark_two_workers",
                           "benchmark_dask", "worker_memory",
                           "streaming_memory", "process_memory"}
     assert speed.COLD_LINES == (speed.cold_start,)
