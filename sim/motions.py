@@ -311,26 +311,45 @@ class _Move:
 _TRUNK_AXES = (("pitch", N.LUMBAR_FLEXION), ("roll", N.LUMBAR_LATERAL), ("yaw", N.LUMBAR_ROTATION))
 
 
+_TRUNK_CHANNELS = tuple(c for axis in _TRUNK_AXES for c in axis)
+# Local normalised time of the trunk-rate check, and its step.
+_RATE_CHECK_U = np.linspace(0.0, 1.0, 401)
+_RATE_CHECK_DU = float(_RATE_CHECK_U[1] - _RATE_CHECK_U[0])
+
+
 def _moves_min_duration(moves: list[_Move], start: dict[str, float], cap: float) -> float:
     """Shortest duration (s) at which the planned trunk rotation rate about no axis (pelvis plus
     lumbar channels together) exceeds ``cap`` (rad/s)."""
-    u = np.linspace(0.0, 1.0, 401)
-    ch = _apply_moves(moves, start, u)
+    trunk_moves = [mv for mv in moves if mv.channel in _TRUNK_CHANNELS]
+    ch = _apply_moves(trunk_moves, {c: start[c] for c in _TRUNK_CHANNELS}, _RATE_CHECK_U)
     need = 0.0
     for axis in _TRUNK_AXES:
         angle = ch[axis[0]] + ch[axis[1]]
-        need = max(need, float(np.max(np.abs(np.diff(angle)))) / (u[1] - u[0]) / cap)
+        need = max(need, float(np.max(np.abs(np.diff(angle)))) / _RATE_CHECK_DU / cap)
     return need
 
 
 def _apply_moves(moves: list[_Move], start: dict[str, float], u: np.ndarray) -> dict:
-    """Channel arrays over local normalised time ``u`` in [0, 1] (sequential moves per channel)."""
-    out = {ch: np.full(u.shape, v) for ch, v in start.items()}
+    """Channel arrays over local normalised time ``u`` (n,) in [0, 1] (sequential moves per
+    channel): each channel starts at its ``start`` value and every move adds its change times a
+    minimum-jerk profile over ``[u0, u1]``, in the order of ``moves``. The channels are the rows
+    of one (channels, n) array; the profiles of all moves are computed in one (moves, n) pass."""
+    names = tuple(start)
+    rows = np.empty((len(names), u.shape[0]))
+    rows[:] = np.array([start[c] for c in names], dtype=float)[:, None]
+    out = dict(zip(names, rows, strict=True))
+    if not moves:
+        return out
     value = dict(start)
+    deltas = []
     for mv in moves:
-        delta = mv.target - value[mv.channel]
+        deltas.append(mv.target - value[mv.channel])
         value[mv.channel] = mv.target
-        out[mv.channel] = out[mv.channel] + delta * minjerk((u - mv.u0) / (mv.u1 - mv.u0))
+    u0 = np.array([mv.u0 for mv in moves])[:, None]
+    span = np.array([mv.u1 - mv.u0 for mv in moves])[:, None]
+    steps = np.array(deltas, dtype=float)[:, None] * minjerk((u - u0) / span)
+    for mv, step in zip(moves, steps, strict=True):
+        out[mv.channel] = out[mv.channel] + step
     return out
 
 
@@ -823,13 +842,14 @@ def plan_motion(
     t0 = 0.0
     for name in SEGMENTS:
         script = getattr(sc, name)(state)
-        # Local sample times: the global grid points inside [t0, t0 + T).
+        # Local sample times: the global grid points inside [t0, t0 + T), and the segment's end
+        # (filled in the same call), whose values start the next segment.
         i0, i1 = round(t0 / dt), round((t0 + script.duration_s) / dt)
         t_local = np.arange(i0, i1) * dt - t0
-        ch = script.fill(t_local)
-        end = script.fill(np.array([script.duration_s]))
-        state = {c: float(np.asarray(end[c]).reshape(-1)[-1]) for c in CHANNELS}
-        pieces.append({c: np.broadcast_to(ch[c], t_local.shape) for c in CHANNELS})
+        ch = script.fill(np.append(t_local, script.duration_s))
+        ch = {c: np.broadcast_to(ch[c], (t_local.shape[0] + 1,)) for c in CHANNELS}
+        state = {c: float(ch[c][-1]) for c in CHANNELS}
+        pieces.append({c: ch[c][:-1] for c in CHANNELS})
         spans.append(SegmentSpan(name, i0 * dt, i1 * dt))
         t0 = i1 * dt
     final = {c: np.array([state[c]]) for c in CHANNELS}
