@@ -271,6 +271,7 @@ class BodyGeometry:
         )
 
 
+@functools.lru_cache(maxsize=64)
 def edge_seat(geo: BodyGeometry, mattress_top_z: float, edge_distance: float,
               lowest_hip_z: float) -> tuple[float, float]:
     """Sitting on the bed's edge with the feet flat on the floor: the hip height (m, world z, at
@@ -279,7 +280,8 @@ def edge_seat(geo: BodyGeometry, mattress_top_z: float, edge_distance: float,
     forward distance from the hips (m). On a high bed a short person's knees are below the hips,
     and with the hip lower the thighs would be propped up by the edge and the feet held off the
     floor; the slope follows from the hip height, so this is solved by fixed-point iteration (a
-    contraction: its rate is about ``edge_distance / thigh`` < 1)."""
+    contraction: its rate is about ``edge_distance / thigh`` < 1). Cached: it depends on the
+    participant only."""
     ankle_z = geo.ankle_height + 0.002
     hip_z = lowest_hip_z
     for _ in range(50):
@@ -793,16 +795,17 @@ def _turn_script(sc: _Scripter, st: dict) -> _SegmentScript:
 
 
 def leg_ik(
-    hip_w: np.ndarray, pelvis_rot: np.ndarray, pelvis_pitch: np.ndarray, ankle_w: np.ndarray,
-    toe_up: np.ndarray, *, thigh: float, shank: float, side_sign: float,
+    ankle_p: np.ndarray, pelvis_pitch: np.ndarray, toe_up: np.ndarray, *, thigh: float,
+    shank: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Hip flexion, hip abduction, knee flexion, ankle dorsiflexion (rad) that put the ankle at
-    ``ankle_w`` (N, 3, world) from the hip at ``hip_w`` (N, 3) with the pelvis at ``pelvis_rot``
-    (N, 3, 3, world from pelvis; its forward tilt ``pelvis_pitch``, rad), and tilt the foot's toe
-    up by ``toe_up`` (rad) in the pelvis's sagittal plane. ``side_sign`` is +1 left, -1 right.
-    Out-of-reach targets are approached along the line to them (the leg straightens towards them).
+    """Hip flexion, hip abduction (outward positive), knee flexion, ankle dorsiflexion (rad) that
+    put the ankle at ``ankle_p`` (N, 3, m), its offset from the hip in the pelvis frame, with the
+    pelvis tilted forward by ``pelvis_pitch`` (N,, rad), and tilt the foot's toe up by ``toe_up``
+    (N,, rad) in the pelvis's sagittal plane; one row per (sample, leg), so both legs are solved
+    in one pass. Out-of-reach targets are approached along the line to them (the leg straightens
+    towards them).
     """
-    p = np.einsum("nji,nj->ni", pelvis_rot, ankle_w - hip_w)  # pelvis frame
+    p = ankle_p
     d = np.linalg.norm(p, axis=1)
     # Reach saturates smoothly (a soft minimum, width 1 % of the leg) below 99.5 % of the leg's
     # length: the knee never snaps through full extension, where its angle changes without bound
@@ -821,7 +824,7 @@ def leg_ik(
     qz = -reach * np.cos(abd)
     hip = np.arctan2(p[:, 0], -p[:, 2]) - np.arctan2(qx, -qz)
     ankle = toe_up - (hip - pelvis_pitch - knee)
-    return hip, side_sign * abd, knee, ankle
+    return hip, abd, knee, ankle
 
 
 # ------------------------------------------------------------------------------------------
@@ -847,7 +850,7 @@ def plan_motion(
         i0, i1 = round(t0 / dt), round((t0 + script.duration_s) / dt)
         t_local = np.arange(i0, i1) * dt - t0
         ch = script.fill(np.append(t_local, script.duration_s))
-        ch = {c: np.broadcast_to(ch[c], (t_local.shape[0] + 1,)) for c in CHANNELS}
+        ch = {c: _samples(ch[c], t_local.shape[0] + 1) for c in CHANNELS}
         state = {c: float(ch[c][-1]) for c in CHANNELS}
         pieces.append({c: ch[c][:-1] for c in CHANNELS})
         spans.append(SegmentSpan(name, i0 * dt, i1 * dt))
@@ -860,6 +863,12 @@ def plan_motion(
     return _assemble(ch, t, tuple(spans), sc.geo)
 
 
+def _samples(channel, n: int) -> np.ndarray:
+    """A channel as an (n,) array (a channel that a segment holds constant may be a scalar)."""
+    channel = np.asarray(channel)
+    return channel if channel.shape == (n,) else np.broadcast_to(channel, (n,))
+
+
 def leg_references(
     geometry: BodyGeometry, pelvis_pos: np.ndarray, pelvis_quat: np.ndarray,
     pelvis_pitch: np.ndarray, ankle_w: np.ndarray, toe_up: np.ndarray,
@@ -868,13 +877,21 @@ def leg_references(
     (N, 2, 3) for the pelvis pose (``pelvis_pos`` (N, 3), ``pelvis_quat`` (N, 4) w-first,
     ``pelvis_pitch`` (N,) rad); used by the script and by perturbations that move the pelvis."""
     mats = Rotation.from_quat(pelvis_quat, scalar_first=True).as_matrix()
+    sides = (("left", 1.0), ("right", -1.0))
+    # The ankle targets in the pelvis frame, from each hip; then both legs in one pass.
+    ankle_p = np.concatenate([
+        np.einsum("nji,nj->ni", mats, ankle_w[:, k]
+                  - (pelvis_pos + mats[:, :, 1] * sign * geometry.hip_half_width))
+        for k, (_, sign) in enumerate(sides)])
+    n = pelvis_pos.shape[0]
+    q = leg_ik(ankle_p, np.concatenate([pelvis_pitch, pelvis_pitch]),
+               np.concatenate([toe_up[:, 0], toe_up[:, 1]]),
+               thigh=geometry.thigh, shank=geometry.shank)
     out = {}
-    for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
-        hip_w = pelvis_pos + mats[:, :, 1] * sign * geometry.hip_half_width
-        q = leg_ik(hip_w, mats, pelvis_pitch, ankle_w[:, k], toe_up[:, k],
-                   thigh=geometry.thigh, shank=geometry.shank, side_sign=sign)
+    for k, (side, sign) in enumerate(sides):
         for j, v in zip(N.LEG_JOINTS, q, strict=True):
-            out[N.side_joint(side, j)] = v
+            v = v[k * n:(k + 1) * n]
+            out[N.side_joint(side, j)] = sign * v if j == "hip_abduction" else v
     return out
 
 
