@@ -262,6 +262,13 @@ def arrested_fall(u: np.ndarray, width: float) -> np.ndarray:
     return (g0 - left(u)) / (g0 - g1)
 
 
+def step_bump(u: np.ndarray) -> np.ndarray:
+    """A foot's lift profile, sin²(pi u) for u in (0, 1) and exactly 0 outside (where
+    sin(pi)² would be about 1.5e-32, not 0, and a disturbance built on it would never end)."""
+    u = np.asarray(u)
+    return np.where((u > 0.0) & (u < 1.0), np.sin(np.pi * np.clip(u, 0.0, 1.0)) ** 2, 0.0)
+
+
 def episode(tau: np.ndarray, rise_s: float, hold_s: float, return_s: float,
             rise: Callable[[np.ndarray], np.ndarray] = minjerk) -> np.ndarray:
     """Weight 0 -> 1 -> 0 over time ``tau`` since the onset (s): ``rise`` (a 0 -> 1 profile of
@@ -552,8 +559,7 @@ def _act_push(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPla
     out_u = (tau - (step_s - 0.25)) / 0.25
     back_u = (tau - (p.duration_s - 0.6)) / 0.4
     lateral = reach * (minjerk(out_u) - minjerk(back_u))
-    lift = 0.05 * plan.geometry.scale * (
-        np.sin(np.pi * np.clip(out_u, 0, 1)) ** 2 + np.sin(np.pi * np.clip(back_u, 0, 1)) ** 2)
+    lift = 0.05 * plan.geometry.scale * (step_bump(out_u) + step_bump(back_u))
     foot = int(p.param("step_side"))
     effect.ankle_shift_w[:, foot] += np.outer(lateral, direction) + np.outer(lift, _Z)
 

@@ -5,7 +5,11 @@ Three trials (p1 fast seed 0 clean and perturbed, p3 slow seed 0 clean) go throu
 baselines and the scoring; the SHA-256 digests of the truth arrays, the recording's columns, the
 PSM output columns and the score rows are compared with digests recorded on the code before the
 speed work (``tests/data/checksums.json``, recorded by running this file from a checkout of
-main at 7527c2b).
+main at 7527c2b). One deliberate change since: the push's side-step lift is exactly 0 outside its
+step (``sim.perturb.step_bump``; it was sin(pi)² ~ 1.5e-32 m for the rest of the trial, which kept
+the hook solving the legs again and offsetting the ankle references by up to 3.3e-16 rad, about
+1 ulp), so the p1 perturbed trial's truth, qpos, contact depths and ``true_*`` columns were
+recorded again from the end of its push on (sensor columns, PSM outputs, labels, scores unchanged).
 
 The digests pin the numerics of MuJoCo 4.1 and NumPy 2.x (and the installed VQF, SciPy and
 numba): a different version of one of them may legitimately change the last bits, and then the

@@ -179,7 +179,9 @@ def test_draws_are_deterministic_and_seed_dependent():
     assert len({draw(s) for s in range(8)}) == 8
 
 
-def test_every_disturbance_returns_to_zero_by_the_end_of_its_episode():
+def test_every_disturbance_is_exactly_zero_outside_its_episode():
+    """Exactly 0, not merely small, before the onset and from the end of the episode on, so the
+    hook is inactive there (the world then runs the script alone, in one ``mujoco.rollout``)."""
     participant = get_participant("p1")
     model = build_model(participant)
     key = TrialKey("p1", "medium", seed=4)
@@ -188,11 +190,14 @@ def test_every_disturbance_returns_to_zero_by_the_end_of_its_episode():
     for kind in KINDS:
         (p,) = draw_perturbations(plan, PerturbationConfig(kinds=(kind,)),
                                   np.random.default_rng(0), body_mass_kg=mass)
-        t = np.array([p.onset_s - 0.05, p.onset_s + p.duration_s + 1e-6,
-                      p.onset_s + p.duration_s + 0.5])
+        end = p.onset_s + p.duration_s
+        t = np.concatenate([[p.onset_s - 0.05], np.linspace(end + 1e-6, plan.duration_s, 50)])
         force, shift, rotvec, offset = disturbance_arrays((p,), plan, mass, t)
         for arr in (force, shift, rotvec, offset):
-            assert np.abs(arr).max() < 1e-9, kind
+            assert np.count_nonzero(arr) == 0, kind
+        hook = PerturbationHook((p,), plan, model)
+        acting = np.flatnonzero(hook.active) * hook.control_dt
+        assert acting.size and acting[0] >= p.onset_s - hook.control_dt and acting[-1] < end, kind
         inside = np.array([p.onset_s + 0.3 * p.duration_s])
         _, shift, rotvec, offset = disturbance_arrays((p,), plan, mass, inside)
         assert np.abs(offset).max() > 0.01 or np.abs(rotvec).max() > 0.01, kind
