@@ -44,10 +44,12 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     from (3 cm further back) and the trunk falls backwards by ``magnitude`` degrees (60 % pelvis,
     40 % lumbar), over 0.6-0.9 s with the accelerating inverted-pendulum profile (a fall takes about
     0.75 s from onset to impact, docs/scenario.md; longer when the trunk starts deep in its
-    forward lean, so that the planned peak rate stays at most 5 rad/s); the thorax lands on the
-    mattress and takes
-    contacts there. The person lies back for 0.2-0.6 s, then sits up and stands again, rejoining the
-    script by the end of the ``stand`` segment (at least 0.9 s for that).
+    forward lean, so that the planned peak rate stays at most 5 rad/s). The thighs land on the
+    mattress and take the contacts; the pelvis stays just above it and the thorax clear of it
+    (17-21 cm above at the lowest over 30 trials, every participant and speed, docs/scenario.md):
+    the fall tilts the seated trunk back, it does not lay it down. The person stays back for
+    0.2-0.6 s, then sits up and stands again, rejoining the script by the end of the ``stand``
+    segment (at least 0.9 s for that).
 ``sway`` (dizzy; while standing or walking): a low-frequency (0.3-1 Hz) roll and pitch
     oscillation of the trunk (the pitch a fraction 0.3-1 of the roll, a quarter period behind, so
     that the trunk circles) whose amplitude grows to ``magnitude`` degrees, reached on the last roll

@@ -203,6 +203,29 @@ def test_every_disturbance_is_exactly_zero_outside_its_episode():
         assert np.abs(offset).max() > 0.01 or np.abs(rotvec).max() > 0.01, kind
 
 
+def test_failed_stand_lands_on_the_thighs_and_the_thorax_stays_clear_of_the_mattress(drawn):
+    """docs/scenario.md: the thighs take the contacts on the mattress, the thorax stays well
+    above it (17-21 cm at the lowest over 30 trials) during the episode."""
+    import mujoco
+
+    trial = drawn["failed_stand"]
+    p = trial.perturbations[0]
+    model = build_model(get_participant(CASES["failed_stand"][0]))
+    data = mujoco.MjData(model)
+    mattress = model.geom(N.MATTRESS).id
+    geoms = {g: model.geom(g).id for g in ("thorax", "left_thigh", "right_thigh")}
+    lowest = dict.fromkeys(geoms, np.inf)
+    k0, k1 = int(p.onset_s / CONTROL_DT_S), int((p.onset_s + p.duration_s) / CONTROL_DT_S)
+    for qpos in trial.qpos[k0:k1 + 1]:
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        for g, gid in geoms.items():
+            lowest[g] = min(lowest[g], mujoco.mj_geomDistance(model, data, gid, mattress, 1.0,
+                                                              None))
+    assert lowest["left_thigh"] < 0 and lowest["right_thigh"] < 0, lowest
+    assert lowest["thorax"] > 0.10, lowest
+
+
 def test_branched_perturbed_run_equals_a_run_from_the_start():
     """simulate_trial branches the perturbed run off the twin; stepping the perturbed world from
     t = 0 gives the same bits."""
