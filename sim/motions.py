@@ -806,7 +806,10 @@ def leg_ik(
     towards them).
     """
     p = ankle_p
-    d = np.linalg.norm(p, axis=1)
+    # |p| as np.linalg.norm(p, axis=1) computes it ((x² + y²) + z², then the root; the same bits,
+    # tests/test_plan_digests.py), without its slow reduction over a length-3 axis.
+    sq = p * p
+    d = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2])
     # Reach saturates smoothly (a soft minimum, width 1 % of the leg) below 99.5 % of the leg's
     # length: the knee never snaps through full extension, where its angle changes without bound
     # per unit of reach.
