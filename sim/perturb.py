@@ -66,6 +66,7 @@ so a perturbed trial and its unperturbed twin share one time base (``sim.labels`
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -289,13 +290,29 @@ def push_lean(tau: np.ndarray, *, force_n: float, push_s: float, reaction_s: flo
     ``M h^2 phi'' = M g h phi + F h_p - u``, with the balance torque ``u = Kp phi + Kd phi'``
     from ``reaction_s`` on (``Kp = 2 M g h``, damping ratio 0.9). Integrated at 1 ms (semi-implicit
     Euler) and tapered to 0 over the last 0.3 s before ``end_s``."""
-    dt = 1e-3
+    phi = _push_lean_path(force_n, push_s, reaction_s, mass_kg, com_height_m, push_height_m,
+                          end_s)
+    grid = np.arange(phi.shape[0]) * _PUSH_LEAN_DT_S
+    taper = 1.0 - minjerk((tau - (end_s - 0.3)) / 0.3)
+    return np.where(tau < 0.0, 0.0, np.interp(tau, grid, phi) * taper)
+
+
+_PUSH_LEAN_DT_S = 1e-3
+
+
+@functools.lru_cache(maxsize=16)
+def _push_lean_path(force_n: float, push_s: float, reaction_s: float, mass_kg: float,
+                    com_height_m: float, push_height_m: float, end_s: float) -> np.ndarray:
+    """:func:`push_lean`'s untapered lean (rad) on its 1 ms grid from 0 to past ``end_s``
+    (read-only; cached, as a trial's hook asks for the same push several times). Stepped on
+    Python floats, whose arithmetic is the same IEEE double arithmetic as NumPy's scalars."""
+    dt = _PUSH_LEAN_DT_S
     n = int(np.ceil(end_s / dt)) + 2
     inertia = mass_kg * com_height_m**2
     grav = mass_kg * WORLD_GRAVITY * com_height_m
     kp = 2.0 * grav
-    kd = 2.0 * 0.9 * np.sqrt((kp - grav) * inertia)
-    phi, rate = np.zeros(n), 0.0
+    kd = float(2.0 * 0.9 * np.sqrt((kp - grav) * inertia))
+    phi, rate = [0.0] * n, 0.0
     for i in range(1, n):
         t = (i - 1) * dt
         torque = grav * phi[i - 1] + (force_n * push_height_m if t < push_s else 0.0)
@@ -303,9 +320,9 @@ def push_lean(tau: np.ndarray, *, force_n: float, push_s: float, reaction_s: flo
             torque -= kp * phi[i - 1] + kd * rate
         rate += dt * torque / inertia
         phi[i] = phi[i - 1] + dt * rate
-    grid = np.arange(n) * dt
-    taper = 1.0 - minjerk((tau - (end_s - 0.3)) / 0.3)
-    return np.where(tau < 0.0, 0.0, np.interp(tau, grid, phi) * taper)
+    path = np.array(phi)
+    path.flags.writeable = False
+    return path
 
 
 # ------------------------------------------------------------------------------------------
