@@ -512,10 +512,13 @@ class _Effect:
         self.force_w = np.zeros((self.n, 3))
 
     def rotate_about(self, rotvec_w: np.ndarray, pivot_w: np.ndarray, pelvis_w: np.ndarray) -> None:
-        """Rotate the pelvis target by ``rotvec_w`` (n, 3) about ``pivot_w`` (n, 3)."""
-        mats = Rotation.from_rotvec(rotvec_w).as_matrix()
-        arm = pelvis_w - pivot_w
-        self.shift_w += np.einsum("nij,nj->ni", mats, arm) - arm
+        """Rotate the pelvis target by ``rotvec_w`` (n, 3) about ``pivot_w`` (n, 3) (where the
+        rotation is zero, the shift is too)."""
+        k = np.flatnonzero(np.any(rotvec_w != 0, axis=1))
+        if k.size:
+            mats = Rotation.from_rotvec(rotvec_w[k]).as_matrix()
+            arm = pelvis_w[k] - pivot_w[k]
+            self.shift_w[k] += np.einsum("nij,nj->ni", mats, arm) - arm
         self.rotvec_w += rotvec_w
 
 
@@ -594,9 +597,15 @@ def _act_failed_stand(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: M
     target_pos = plan.pelvis_pos[seat] + 0.03 * back
     yaw = np.arctan2(-back[1], -back[0])
     target = Rotation.from_euler("ZYX", [yaw, -0.6 * angle, 0.0])
-    planned = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True)
+    # The rotation from the planned pelvis to the target, where the fall acts (w is exactly 0
+    # elsewhere, and so is its product).
+    acting = np.flatnonzero(w)
+    towards = np.zeros((tau.shape[0], 3))
+    if acting.size:
+        planned = Rotation.from_quat(plan.pelvis_quat[idx[acting]], scalar_first=True)
+        towards[acting] = (target * planned.inv()).as_rotvec()
     effect.shift_w += w[:, None] * (target_pos - plan.pelvis_pos[idx])
-    effect.rotvec_w += w[:, None] * (target * planned.inv()).as_rotvec()
+    effect.rotvec_w += w[:, None] * towards
     effect.lumbar_flexion += w * (-0.4 * angle - plan.ctrl[idx, _LUMBAR_FLEX])
 
 
