@@ -270,6 +270,7 @@ class BodyGeometry:
         )
 
 
+@functools.lru_cache(maxsize=64)
 def edge_seat(geo: BodyGeometry, mattress_top_z: float, edge_distance: float,
               lowest_hip_z: float) -> tuple[float, float]:
     """Sitting on the bed's edge with the feet flat on the floor: the hip height (m, world z, at
@@ -278,7 +279,8 @@ def edge_seat(geo: BodyGeometry, mattress_top_z: float, edge_distance: float,
     forward distance from the hips (m). On a high bed a short person's knees are below the hips,
     and with the hip lower the thighs would be propped up by the edge and the feet held off the
     floor; the slope follows from the hip height, so this is solved by fixed-point iteration (a
-    contraction: its rate is about ``edge_distance / thigh`` < 1)."""
+    contraction: its rate is about ``edge_distance / thigh`` < 1). Cached: it depends on the
+    participant only."""
     ankle_z = geo.ankle_height + 0.002
     hip_z = lowest_hip_z
     for _ in range(50):
@@ -310,26 +312,45 @@ class _Move:
 _TRUNK_AXES = (("pitch", N.LUMBAR_FLEXION), ("roll", N.LUMBAR_LATERAL), ("yaw", N.LUMBAR_ROTATION))
 
 
+_TRUNK_CHANNELS = tuple(c for axis in _TRUNK_AXES for c in axis)
+# Local normalised time of the trunk-rate check, and its step.
+_RATE_CHECK_U = np.linspace(0.0, 1.0, 401)
+_RATE_CHECK_DU = float(_RATE_CHECK_U[1] - _RATE_CHECK_U[0])
+
+
 def _moves_min_duration(moves: list[_Move], start: dict[str, float], cap: float) -> float:
     """Shortest duration (s) at which the planned trunk rotation rate about no axis (pelvis plus
     lumbar channels together) exceeds ``cap`` (rad/s)."""
-    u = np.linspace(0.0, 1.0, 401)
-    ch = _apply_moves(moves, start, u)
+    trunk_moves = [mv for mv in moves if mv.channel in _TRUNK_CHANNELS]
+    ch = _apply_moves(trunk_moves, {c: start[c] for c in _TRUNK_CHANNELS}, _RATE_CHECK_U)
     need = 0.0
     for axis in _TRUNK_AXES:
         angle = ch[axis[0]] + ch[axis[1]]
-        need = max(need, float(np.max(np.abs(np.diff(angle)))) / (u[1] - u[0]) / cap)
+        need = max(need, float(np.max(np.abs(np.diff(angle)))) / _RATE_CHECK_DU / cap)
     return need
 
 
 def _apply_moves(moves: list[_Move], start: dict[str, float], u: np.ndarray) -> dict:
-    """Channel arrays over local normalised time ``u`` in [0, 1] (sequential moves per channel)."""
-    out = {ch: np.full(u.shape, v) for ch, v in start.items()}
+    """Channel arrays over local normalised time ``u`` (n,) in [0, 1] (sequential moves per
+    channel): each channel starts at its ``start`` value and every move adds its change times a
+    minimum-jerk profile over ``[u0, u1]``, in the order of ``moves``. The channels are the rows
+    of one (channels, n) array; the profiles of all moves are computed in one (moves, n) pass."""
+    names = tuple(start)
+    rows = np.empty((len(names), u.shape[0]))
+    rows[:] = np.array([start[c] for c in names], dtype=float)[:, None]
+    out = dict(zip(names, rows, strict=True))
+    if not moves:
+        return out
     value = dict(start)
+    deltas = []
     for mv in moves:
-        delta = mv.target - value[mv.channel]
+        deltas.append(mv.target - value[mv.channel])
         value[mv.channel] = mv.target
-        out[mv.channel] = out[mv.channel] + delta * minjerk((u - mv.u0) / (mv.u1 - mv.u0))
+    u0 = np.array([mv.u0 for mv in moves])[:, None]
+    span = np.array([mv.u1 - mv.u0 for mv in moves])[:, None]
+    steps = np.array(deltas, dtype=float)[:, None] * minjerk((u - u0) / span)
+    for mv, step in zip(moves, steps, strict=True):
+        out[mv.channel] = out[mv.channel] + step
     return out
 
 
@@ -773,17 +794,21 @@ def _turn_script(sc: _Scripter, st: dict) -> _SegmentScript:
 
 
 def leg_ik(
-    hip_w: np.ndarray, pelvis_rot: np.ndarray, pelvis_pitch: np.ndarray, ankle_w: np.ndarray,
-    toe_up: np.ndarray, *, thigh: float, shank: float, side_sign: float,
+    ankle_p: np.ndarray, pelvis_pitch: np.ndarray, toe_up: np.ndarray, *, thigh: float,
+    shank: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Hip flexion, hip abduction, knee flexion, ankle dorsiflexion (rad) that put the ankle at
-    ``ankle_w`` (N, 3, world) from the hip at ``hip_w`` (N, 3) with the pelvis at ``pelvis_rot``
-    (N, 3, 3, world from pelvis; its forward tilt ``pelvis_pitch``, rad), and tilt the foot's toe
-    up by ``toe_up`` (rad) in the pelvis's sagittal plane. ``side_sign`` is +1 left, -1 right.
-    Out-of-reach targets are approached along the line to them (the leg straightens towards them).
+    """Hip flexion, hip abduction (outward positive), knee flexion, ankle dorsiflexion (rad) that
+    put the ankle at ``ankle_p`` (N, 3, m), its offset from the hip in the pelvis frame, with the
+    pelvis tilted forward by ``pelvis_pitch`` (N,, rad), and tilt the foot's toe up by ``toe_up``
+    (N,, rad) in the pelvis's sagittal plane; one row per (sample, leg), so both legs are solved
+    in one pass. Out-of-reach targets are approached along the line to them (the leg straightens
+    towards them).
     """
-    p = np.einsum("nji,nj->ni", pelvis_rot, ankle_w - hip_w)  # pelvis frame
-    d = np.linalg.norm(p, axis=1)
+    p = ankle_p
+    # |p| as np.linalg.norm(p, axis=1) computes it ((x² + y²) + z², then the root; the same bits,
+    # tests/test_plan_digests.py), without its slow reduction over a length-3 axis.
+    sq = p * p
+    d = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2])
     # Reach saturates smoothly (a soft minimum, width 1 % of the leg) below 99.5 % of the leg's
     # length: the knee never snaps through full extension, where its angle changes without bound
     # per unit of reach.
@@ -801,7 +826,7 @@ def leg_ik(
     qz = -reach * np.cos(abd)
     hip = np.arctan2(p[:, 0], -p[:, 2]) - np.arctan2(qx, -qz)
     ankle = toe_up - (hip - pelvis_pitch - knee)
-    return hip, side_sign * abd, knee, ankle
+    return hip, abd, knee, ankle
 
 
 # ------------------------------------------------------------------------------------------
@@ -822,13 +847,14 @@ def plan_motion(
     t0 = 0.0
     for name in SEGMENTS:
         script = getattr(sc, name)(state)
-        # Local sample times: the global grid points inside [t0, t0 + T).
+        # Local sample times: the global grid points inside [t0, t0 + T), and the segment's end
+        # (filled in the same call), whose values start the next segment.
         i0, i1 = round(t0 / dt), round((t0 + script.duration_s) / dt)
         t_local = np.arange(i0, i1) * dt - t0
-        ch = script.fill(t_local)
-        end = script.fill(np.array([script.duration_s]))
-        state = {c: float(np.asarray(end[c]).reshape(-1)[-1]) for c in CHANNELS}
-        pieces.append({c: np.broadcast_to(ch[c], t_local.shape) for c in CHANNELS})
+        ch = script.fill(np.append(t_local, script.duration_s))
+        ch = {c: _samples(ch[c], t_local.shape[0] + 1) for c in CHANNELS}
+        state = {c: float(ch[c][-1]) for c in CHANNELS}
+        pieces.append({c: ch[c][:-1] for c in CHANNELS})
         spans.append(SegmentSpan(name, i0 * dt, i1 * dt))
         t0 = i1 * dt
     final = {c: np.array([state[c]]) for c in CHANNELS}
@@ -837,6 +863,12 @@ def plan_motion(
     n = ch["px"].shape[0]
     t = np.arange(n) * dt
     return _assemble(ch, t, tuple(spans), sc.geo)
+
+
+def _samples(channel, n: int) -> np.ndarray:
+    """A channel as an (n,) array (a channel that a segment holds constant may be a scalar)."""
+    channel = np.asarray(channel)
+    return channel if channel.shape == (n,) else np.broadcast_to(channel, (n,))
 
 
 def leg_references(
@@ -849,13 +881,21 @@ def leg_references(
     from scipy.spatial.transform import Rotation  # on use: keeps --help free of SciPy
 
     mats = Rotation.from_quat(pelvis_quat, scalar_first=True).as_matrix()
+    sides = (("left", 1.0), ("right", -1.0))
+    # The ankle targets in the pelvis frame, from each hip; then both legs in one pass.
+    ankle_p = np.concatenate([
+        np.einsum("nji,nj->ni", mats, ankle_w[:, k]
+                  - (pelvis_pos + mats[:, :, 1] * sign * geometry.hip_half_width))
+        for k, (_, sign) in enumerate(sides)])
+    n = pelvis_pos.shape[0]
+    q = leg_ik(ankle_p, np.concatenate([pelvis_pitch, pelvis_pitch]),
+               np.concatenate([toe_up[:, 0], toe_up[:, 1]]),
+               thigh=geometry.thigh, shank=geometry.shank)
     out = {}
-    for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
-        hip_w = pelvis_pos + mats[:, :, 1] * sign * geometry.hip_half_width
-        q = leg_ik(hip_w, mats, pelvis_pitch, ankle_w[:, k], toe_up[:, k],
-                   thigh=geometry.thigh, shank=geometry.shank, side_sign=sign)
+    for k, (side, sign) in enumerate(sides):
         for j, v in zip(N.LEG_JOINTS, q, strict=True):
-            out[N.side_joint(side, j)] = v
+            v = v[k * n:(k + 1) * n]
+            out[N.side_joint(side, j)] = sign * v if j == "hip_abduction" else v
     return out
 
 

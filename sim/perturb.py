@@ -44,10 +44,12 @@ so the feet stay on the ground (or, in a slip, slide where the slip takes them).
     from (3 cm further back) and the trunk falls backwards by ``magnitude`` degrees (60 % pelvis,
     40 % lumbar), over 0.6-0.9 s with the accelerating inverted-pendulum profile (a fall takes about
     0.75 s from onset to impact, docs/scenario.md; longer when the trunk starts deep in its
-    forward lean, so that the planned peak rate stays at most 5 rad/s); the thorax lands on the
-    mattress and takes
-    contacts there. The person lies back for 0.2-0.6 s, then sits up and stands again, rejoining the
-    script by the end of the ``stand`` segment (at least 0.9 s for that).
+    forward lean, so that the planned peak rate stays at most 5 rad/s). The thighs land on the
+    mattress and take the contacts; the pelvis stays just above it and the thorax clear of it
+    (17-21 cm above at the lowest over 30 trials, every participant and speed, docs/scenario.md):
+    the fall tilts the seated trunk back, it does not lay it down. The person stays back for
+    0.2-0.6 s, then sits up and stands again, rejoining the script by the end of the ``stand``
+    segment (at least 0.9 s for that).
 ``sway`` (dizzy; while standing or walking): a low-frequency (0.3-1 Hz) roll and pitch
     oscillation of the trunk (the pitch a fraction 0.3-1 of the roll, a quarter period behind, so
     that the trunk circles) whose amplitude grows to ``magnitude`` degrees, reached on the last roll
@@ -64,6 +66,7 @@ so a perturbed trial and its unperturbed twin share one time base (``sim.labels`
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -262,6 +265,13 @@ def arrested_fall(u: np.ndarray, width: float) -> np.ndarray:
     return (g0 - left(u)) / (g0 - g1)
 
 
+def step_bump(u: np.ndarray) -> np.ndarray:
+    """A foot's lift profile, sin²(pi u) for u in (0, 1) and exactly 0 outside (where
+    sin(pi)² would be about 1.5e-32, not 0, and a disturbance built on it would never end)."""
+    u = np.asarray(u)
+    return np.where((u > 0.0) & (u < 1.0), np.sin(np.pi * np.clip(u, 0.0, 1.0)) ** 2, 0.0)
+
+
 def episode(tau: np.ndarray, rise_s: float, hold_s: float, return_s: float,
             rise: Callable[[np.ndarray], np.ndarray] = minjerk) -> np.ndarray:
     """Weight 0 -> 1 -> 0 over time ``tau`` since the onset (s): ``rise`` (a 0 -> 1 profile of
@@ -280,13 +290,29 @@ def push_lean(tau: np.ndarray, *, force_n: float, push_s: float, reaction_s: flo
     ``M h^2 phi'' = M g h phi + F h_p - u``, with the balance torque ``u = Kp phi + Kd phi'``
     from ``reaction_s`` on (``Kp = 2 M g h``, damping ratio 0.9). Integrated at 1 ms (semi-implicit
     Euler) and tapered to 0 over the last 0.3 s before ``end_s``."""
-    dt = 1e-3
+    phi = _push_lean_path(force_n, push_s, reaction_s, mass_kg, com_height_m, push_height_m,
+                          end_s)
+    grid = np.arange(phi.shape[0]) * _PUSH_LEAN_DT_S
+    taper = 1.0 - minjerk((tau - (end_s - 0.3)) / 0.3)
+    return np.where(tau < 0.0, 0.0, np.interp(tau, grid, phi) * taper)
+
+
+_PUSH_LEAN_DT_S = 1e-3
+
+
+@functools.lru_cache(maxsize=16)
+def _push_lean_path(force_n: float, push_s: float, reaction_s: float, mass_kg: float,
+                    com_height_m: float, push_height_m: float, end_s: float) -> np.ndarray:
+    """:func:`push_lean`'s untapered lean (rad) on its 1 ms grid from 0 to past ``end_s``
+    (read-only; cached, as a trial's hook asks for the same push several times). Stepped on
+    Python floats, whose arithmetic is the same IEEE double arithmetic as NumPy's scalars."""
+    dt = _PUSH_LEAN_DT_S
     n = int(np.ceil(end_s / dt)) + 2
     inertia = mass_kg * com_height_m**2
     grav = mass_kg * WORLD_GRAVITY * com_height_m
     kp = 2.0 * grav
-    kd = 2.0 * 0.9 * np.sqrt((kp - grav) * inertia)
-    phi, rate = np.zeros(n), 0.0
+    kd = float(2.0 * 0.9 * np.sqrt((kp - grav) * inertia))
+    phi, rate = [0.0] * n, 0.0
     for i in range(1, n):
         t = (i - 1) * dt
         torque = grav * phi[i - 1] + (force_n * push_height_m if t < push_s else 0.0)
@@ -294,9 +320,9 @@ def push_lean(tau: np.ndarray, *, force_n: float, push_s: float, reaction_s: flo
             torque -= kp * phi[i - 1] + kd * rate
         rate += dt * torque / inertia
         phi[i] = phi[i - 1] + dt * rate
-    grid = np.arange(n) * dt
-    taper = 1.0 - minjerk((tau - (end_s - 0.3)) / 0.3)
-    return np.where(tau < 0.0, 0.0, np.interp(tau, grid, phi) * taper)
+    path = np.array(phi)
+    path.flags.writeable = False
+    return path
 
 
 # ------------------------------------------------------------------------------------------
@@ -486,10 +512,13 @@ class _Effect:
         self.force_w = np.zeros((self.n, 3))
 
     def rotate_about(self, rotvec_w: np.ndarray, pivot_w: np.ndarray, pelvis_w: np.ndarray) -> None:
-        """Rotate the pelvis target by ``rotvec_w`` (n, 3) about ``pivot_w`` (n, 3)."""
-        mats = Rotation.from_rotvec(rotvec_w).as_matrix()
-        arm = pelvis_w - pivot_w
-        self.shift_w += np.einsum("nij,nj->ni", mats, arm) - arm
+        """Rotate the pelvis target by ``rotvec_w`` (n, 3) about ``pivot_w`` (n, 3) (where the
+        rotation is zero, the shift is too)."""
+        k = np.flatnonzero(np.any(rotvec_w != 0, axis=1))
+        if k.size:
+            mats = Rotation.from_rotvec(rotvec_w[k]).as_matrix()
+            arm = pelvis_w[k] - pivot_w[k]
+            self.shift_w[k] += np.einsum("nij,nj->ni", mats, arm) - arm
         self.rotvec_w += rotvec_w
 
 
@@ -552,8 +581,7 @@ def _act_push(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: MotionPla
     out_u = (tau - (step_s - 0.25)) / 0.25
     back_u = (tau - (p.duration_s - 0.6)) / 0.4
     lateral = reach * (minjerk(out_u) - minjerk(back_u))
-    lift = 0.05 * plan.geometry.scale * (
-        np.sin(np.pi * np.clip(out_u, 0, 1)) ** 2 + np.sin(np.pi * np.clip(back_u, 0, 1)) ** 2)
+    lift = 0.05 * plan.geometry.scale * (step_bump(out_u) + step_bump(back_u))
     foot = int(p.param("step_side"))
     effect.ankle_shift_w[:, foot] += np.outer(lateral, direction) + np.outer(lift, _Z)
 
@@ -569,9 +597,15 @@ def _act_failed_stand(p: Perturbation, tau: np.ndarray, idx: np.ndarray, plan: M
     target_pos = plan.pelvis_pos[seat] + 0.03 * back
     yaw = np.arctan2(-back[1], -back[0])
     target = Rotation.from_euler("ZYX", [yaw, -0.6 * angle, 0.0])
-    planned = Rotation.from_quat(plan.pelvis_quat[idx], scalar_first=True)
+    # The rotation from the planned pelvis to the target, where the fall acts (w is exactly 0
+    # elsewhere, and so is its product).
+    acting = np.flatnonzero(w)
+    towards = np.zeros((tau.shape[0], 3))
+    if acting.size:
+        planned = Rotation.from_quat(plan.pelvis_quat[idx[acting]], scalar_first=True)
+        towards[acting] = (target * planned.inv()).as_rotvec()
     effect.shift_w += w[:, None] * (target_pos - plan.pelvis_pos[idx])
-    effect.rotvec_w += w[:, None] * (target * planned.inv()).as_rotvec()
+    effect.rotvec_w += w[:, None] * towards
     effect.lumbar_flexion += w * (-0.4 * angle - plan.ctrl[idx, _LUMBAR_FLEX])
 
 
