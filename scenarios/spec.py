@@ -31,8 +31,6 @@ import functools
 import hashlib
 import json
 import math
-import types
-import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +42,7 @@ import pandas as pd
 from psm.config import PSMParams
 from psm.errors import OptionError
 from psm.orientation import OrientationConfig
+from psm.typed_json import from_plain
 from scenarios.baselines import SCORED_BASELINES, BaselineConfig
 from scenarios.evaluation import (
     CALIBRATED_SUFFIX,
@@ -58,7 +57,7 @@ from scenarios.evaluation import (
     with_calibration,
 )
 from sim.bno055 import PRESET_NAMES, SensorConfig, preset
-from sim.bno055.config import config_from_dict, config_to_dict
+from sim.bno055.config import config_to_dict
 from sim.recording import RECORDING_SITES, Recording, record, simulation_sites
 from sim.sensor_stream import link_rate_hz
 from sim.trial import SimulatedTrial, SimulationConfig, TrialKey, simulate_pair, simulate_trial
@@ -326,7 +325,7 @@ class TrialSpec:
         if fmt != SPEC_FORMAT:
             raise OptionError(f"spec: format {fmt!r} is not supported (this code reads format "
                               f"{SPEC_FORMAT})")
-        return _build(cls, data, "spec")
+        return from_plain(cls, data, "spec", error=OptionError)
 
     @classmethod
     def from_json(cls, text: str) -> TrialSpec:
@@ -557,61 +556,6 @@ def _plain(value: Any) -> Any:
         return float(value)
     if isinstance(value, float) and not math.isfinite(value):
         raise OptionError(f"spec: {value!r} cannot be written to JSON")
-    return value
-
-
-def _build(cls: type, data: Any, where: str) -> Any:
-    """``cls`` (a dataclass) from its :func:`_plain` dict; unknown or ill-typed fields are a
-    one-line :class:`OptionError` naming them."""
-    if cls is SensorConfig:
-        try:
-            return config_from_dict(data)
-        except (ValueError, TypeError) as exc:
-            raise OptionError(f"{where}: {exc}") from None
-    if not isinstance(data, Mapping):
-        raise OptionError(f"{where}: expected an object, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise OptionError(f"{where}: unknown field(s) {unknown}; allowed: {sorted(names)}")
-    kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}
-    try:
-        return cls(**kwargs)
-    except (ValueError, TypeError) as exc:  # OptionError included
-        raise OptionError(f"{where}: {exc}") from None
-
-
-def _convert(hint: Any, value: Any, where: str) -> Any:
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        options = [a for a in args if a is not type(None)]
-        if str in options and isinstance(value, str):
-            return value
-        for option in options:
-            if option is not str:
-                return _convert(option, value, where)
-        return value
-    if dataclasses.is_dataclass(hint):
-        return _build(hint, value, where)
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise OptionError(f"{where}: expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
-        if len(args) != len(value):
-            raise OptionError(f"{where}: expected {len(args)} values, got {len(value)}")
-        return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in
-                     enumerate(zip(args, value, strict=True)))
-    if origin is dict:
-        if not isinstance(value, Mapping):
-            raise OptionError(f"{where}: expected an object, got {value!r}")
-        return {k: _convert(args[1], v, f"{where}.{k}") for k, v in value.items()}
-    if hint is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
     return value
 
 

@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 # DEG (rad/deg) and STANDARD_GRAVITY (m/s², the g of ranges and of mg and µg figures) are
 # psm.contract's; re-exported here for sim.env, which imports them from this module.
 from psm.contract import DEG, STANDARD_GRAVITY  # noqa: F401
+from psm.typed_json import from_plain
 
 ACC_RANGES_G = (2.0, 4.0, 8.0, 16.0)
 GYR_RANGES_DPS = (125.0, 250.0, 500.0, 1000.0, 2000.0)
@@ -477,27 +477,4 @@ def config_to_dict(config: SensorConfig) -> dict[str, Any]:
 
 def config_from_dict(data: dict[str, Any]) -> SensorConfig:
     """Inverse of :func:`config_to_dict`. Unknown keys raise ``ValueError`` naming them."""
-    return _build(SensorConfig, data, "sensor")
-
-
-def _build(cls: type, data: Any, where: str) -> Any:
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"{where}: unknown field(s) {unknown}; allowed: {sorted(names)}")
-    kwargs = {key: _convert(hints[key], value, f"{where}.{key}") for key, value in data.items()}
-    return cls(**kwargs)
-
-
-def _convert(hint: Any, value: Any, where: str) -> Any:
-    if dataclasses.is_dataclass(hint):
-        return _build(hint, value, where)
-    origin = typing.get_origin(hint)
-    if origin is tuple:
-        args = typing.get_args(hint)
-        item = args[0]
-        return tuple(_convert(item, v, f"{where}[{i}]") for i, v in enumerate(value))
-    return value
+    return from_plain(SensorConfig, data, "sensor")
