@@ -131,6 +131,17 @@ class BenchmarkConfig:
             raise ValueError(f"--sensor must be one of {', '.join(PRESET_NAMES)}, "
                              f"got {self.sensor!r}")
 
+    @classmethod
+    def from_args(cls, args, namespace: str = "evaluation") -> BenchmarkConfig:
+        """The trials that a command line's ``--participants``, ``--speeds``, ``--trials`` /
+        ``--quick``, ``--seed`` and ``--sensor`` name (``scenarios.benchmark`` and
+        ``scenarios.calibrate`` share these options)."""
+        trials = args.trials if args.trials is not None else (
+            QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
+        return cls(participants=csv_list(args.participants, "--participants"),
+                   speeds=csv_list(args.speeds, "--speeds"), trials=trials, seed=args.seed,
+                   sensor=args.sensor, namespace=namespace)
+
     def keys(self) -> list[TrialKey]:
         """Every scored trial, in a fixed order."""
         return [TrialKey(participant=p, speed=s, seed=self.seed, trial=i, perturb=perturb)
@@ -325,14 +336,10 @@ def _main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     from scenarios.benchmark_report import console_summary, write_outputs
-    trials = args.trials if args.trials is not None else (
-        QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
     start = time.perf_counter()
     check_output_folder(args.out, command=COMMAND, overwrite=args.overwrite)
     try:
-        config = BenchmarkConfig(participants=csv_list(args.participants, "--participants"),
-                                 speeds=csv_list(args.speeds, "--speeds"), trials=trials,
-                                 seed=args.seed, sensor=args.sensor)
+        config = BenchmarkConfig.from_args(args)
         executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
         calibration = (load_calibration(args.calibration, config.sensor)
                        if args.calibration is not None else None)

@@ -43,7 +43,6 @@ from scenarios.cli import (
     add_executor_options,
     add_overwrite_option,
     add_sensor_option,
-    csv_list,
 )
 from scenarios.dataset import atomic_write_bytes
 from scenarios.evaluation import (
@@ -210,15 +209,11 @@ def _main(argv: list[str] | None = None) -> int:
     from psm.output_folder import check_output_folder, output_folder
 
     args = build_parser().parse_args(argv)
-    trials = args.trials if args.trials is not None else (
-        QUICK_TRIALS if args.quick else DEFAULT_TRIALS)
     start = time.perf_counter()
     check_output_folder(args.out, command=COMMAND, overwrite=args.overwrite)
     try:
         budget = FalseAlarmBudget.from_medium(args.fa_per_hour)
-        config = BenchmarkConfig(participants=csv_list(args.participants, "--participants"),
-                                 speeds=csv_list(args.speeds, "--speeds"), trials=trials,
-                                 seed=args.seed, sensor=args.sensor, namespace="calibration")
+        config = BenchmarkConfig.from_args(args, namespace="calibration")
         executor = ExecutorConfig(workers=args.workers, scheduler=args.scheduler)
         doc = calibrate(config, budget, executor, progress=not args.no_progress)
     except (ValueError, SchedulerUnreachable) as exc:

@@ -101,6 +101,7 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 def build_parser() -> argparse.ArgumentParser:
     from sim.bno055 import PRESET_NAMES
+    from sim.names import RECORDING_SITES
     from sim.motions import SPEEDS
     from sim.participants import PARTICIPANTS
 
@@ -122,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="base seed (integer >= 0) of motion, stumbles and sensor")
     parser.add_argument("--sensor", choices=PRESET_NAMES, default="bno055",
                         help="simulated BNO055 preset (sim.bno055)")
-    parser.add_argument("--sensor-site", choices=("chest", "waist", "both"), default="chest",
+    parser.add_argument("--sensor-site", choices=RECORDING_SITES, default="chest",
                         help="IMU site recorded (sim.recording.record): the chest; the waist (a "
                              "belt IMU, as SisFall's: the PSM then reads it); or both (waist_-"
                              "prefixed columns beside the chest's, the PSM reads the chest)")
