@@ -101,8 +101,8 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 def build_parser() -> argparse.ArgumentParser:
     from sim.bno055 import PRESET_NAMES
-    from sim.names import RECORDING_SITES
     from sim.motions import SPEEDS
+    from sim.names import RECORDING_SITES
     from sim.participants import PARTICIPANTS
 
     parser = argparse.ArgumentParser(
