@@ -198,15 +198,26 @@ def _ros2_substep(t0, t1, t2, v0, v1, v2, h, p, th_m, v_m, gain_k, gain_b, tau):
             v1 + h * (1.5 * k1v1 + 0.5 * k2v1), v2 + h * (1.5 * k1v2 + 0.5 * k2v2))
 
 
+def method_selectors(opts: np.ndarray) -> tuple[bool | None, bool | None]:
+    """The ``(kb_euler, rk4)`` arguments of :func:`interval_kernel` for the packed options
+    ``opts`` (:meth:`IntegratorConfig.as_array`): True for the method in use, None otherwise.
+
+    numba removes a branch ``if x is not None`` for an argument typed None before compiling it,
+    so a run compiles only the method it uses (docs/performance.md, "Cold start")."""
+    method = int(opts[_I.method])
+    return (True if method == 1 else None, True if method == 2 else None)
+
+
 @njit(cache=True, inline="always")
-def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out, v_out):
+def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out, v_out,
+                    kb_euler, rk4):
     """Advance ``(θ, θ̇)`` over ``dt`` [s] with held inputs; write ``th_out``, ``v_out`` (3,).
 
-    ``p = PendulumModel.as_array()``, ``opts = IntegratorConfig.as_array()``.  Returns True if
-    the middle Euler angle was clamped at ``pitch_limit_rad``.  ``th_out``, ``v_out`` may be
-    ``th0``, ``v0`` themselves (not the held inputs).  Callable from other numba code.
+    ``p = PendulumModel.as_array()``, ``opts = IntegratorConfig.as_array()``, ``kb_euler, rk4 =
+    method_selectors(opts)`` (the method's code is chosen by these, at compile time).  Returns
+    True if the middle Euler angle was clamped at ``pitch_limit_rad``.  ``th_out``, ``v_out``
+    may be ``th0``, ``v0`` themselves (not the held inputs).  Callable from other numba code.
     """
-    method = int(opts[_I.method])
     h_next, growth = opts[_I.first_substep_s], opts[_I.substep_growth]
     h_max, pitch_limit = opts[_I.max_substep_s], opts[_I.pitch_limit_rad]
     lock = 0 if p[PENDULUM_SLOTS.sequence] == 1.0 else 1  # the middle angle (locks at ±π/2)
@@ -218,7 +229,7 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
     for i in range(3):
         th[i] = th0[i]
         v[i] = v0[i]
-    if method != 0:
+    if kb_euler is not None or rk4 is not None:
         mass = np.empty((3, 3))
         inv = np.empty((3, 3))
         sys_mat = np.empty((3, 3))
@@ -241,10 +252,7 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
         if dt - t - h < 0.25 * h:  # avoid a sliver step at the end
             h = dt - t
         h_next = min(h_next * growth, h_max)
-        if method == 0:  # ROS2
-            th[0], th[1], th[2], v[0], v[1], v[2] = _ros2_substep(
-                th[0], th[1], th[2], v[0], v[1], v[2], h, pend, *inputs)
-        elif method == 1:  # K,B-implicit Euler
+        if kb_euler is not None:  # K,B-implicit Euler
             eom_terms(th, v, p, th_m, v_m, gain_k, gain_b, tau, mass, force)
             for i in range(3):
                 rhs[i] = h * (force[i] + gain_b[i] * v[i])
@@ -256,7 +264,7 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
             matvec3(inv, rhs, v)
             for i in range(3):
                 th[i] += h * v[i]
-        else:  # RK4
+        elif rk4 is not None:  # RK4
             acceleration_into(th, v, p, th_m, v_m, gain_k, gain_b, tau, mass, inv, force, k1v)
             for i in range(3):
                 k1t[i] = v[i]
@@ -277,6 +285,9 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
                 k4t[i] = v1[i]
                 th[i] += h / 6.0 * (k1t[i] + 2.0 * k2t[i] + 2.0 * k3t[i] + k4t[i])
                 v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+        else:  # ROS2
+            th[0], th[1], th[2], v[0], v[1], v[2] = _ros2_substep(
+                th[0], th[1], th[2], v[0], v[1], v[2], h, pend, *inputs)
         if not math.isfinite(th[0] + th[1] + th[2] + v[0] + v[1] + v[2]):
             raise FloatingPointError(
                 "psm.integrate: the pendulum state became NaN/inf (an explicit method beyond its "
@@ -324,12 +335,13 @@ def integrate_interval(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt: float
                                 tau=tau, dt=dt, model=model, config=config)
     th_out = np.empty(3)
     v_out = np.empty(3)
+    opts = _as_array(config)
     clamped = interval_kernel(
         np.asarray(theta, dtype=np.float64), np.asarray(dtheta, dtype=np.float64),
         np.asarray(theta_m, dtype=np.float64), np.asarray(dtheta_m, dtype=np.float64),
         np.asarray(K, dtype=np.float64), np.asarray(B, dtype=np.float64),
-        np.asarray(tau, dtype=np.float64), float(dt), _as_array(model), _as_array(config),
-        th_out, v_out)
+        np.asarray(tau, dtype=np.float64), float(dt), _as_array(model), opts, th_out, v_out,
+        *method_selectors(opts))
     return th_out, v_out, bool(clamped)
 
 

@@ -33,7 +33,7 @@ from .algorithm import (
     torque_force_part,
 )
 from .config import PSMParams
-from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel
+from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel, method_selectors
 from .levels import geodesic_errors, safety_level, spectral_means, tracking_errors
 from .orientation import SEQUENCE_CODES, angle_rates, quat_to_angles
 from .pendulum import PENDULUM_SLOTS, PendulumModel, gravity_xy, pendulum_tuple
@@ -122,7 +122,7 @@ def state_blocks(state, n_sections, window):
 
 @njit(cache=True)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
-                    out):
+                    out, kb_euler, rk4, geodesic):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
 
     Args:
@@ -132,6 +132,8 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         lowpass (n_sections, 8): the SOS rows then the unit-step initial state; dft_basis,
         dft_weight (``psm.levels.dft_basis``); state (:data:`STATE`).
         out (N_OUT,) receives :data:`COLUMNS` (layout :data:`OUT`).
+        kb_euler, rk4, geodesic: :func:`code_selectors` of ``params`` (True or None: the code of
+        the integrator and the error metric is chosen by them when numba compiles the kernel).
     """
     c = params
     P = PARAMS
@@ -269,9 +271,9 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
             dtheta[i] = dth_m[i]
     else:
         clamped = interval_kernel(theta, dtheta, th_m, dth_m, gain_k, gain_b, tau,
-                                  dt, pend, integ, theta, dtheta)
+                                  dt, pend, integ, theta, dtheta, kb_euler, rk4)
     # --- Eq. (Safetyformulationcase): errors, spectral means, levels
-    if c[P.geodesic] == 1.0:
+    if geodesic is not None:
         e_th, e_w = geodesic_errors(theta, q, dtheta, rate, seq, c[P.error_scale])
     else:
         e_th, e_w = tracking_errors(theta, th_m, dtheta, dth_m, c[P.error_scale])
@@ -332,11 +334,23 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
 
 @njit(cache=True)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
-                   state, out):
+                   state, out, kb_euler, rk4, geodesic):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""
     for k in range(quats.shape[0]):
         psm_step_kernel(quats[k], rates[k], acc[k], dts[k], resets[k], params, pmap, lowpass,
-                        dft_basis, dft_weight, state, out[k])
+                        dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic)
+
+
+def code_selectors(params: np.ndarray) -> tuple[bool | None, bool | None, bool | None]:
+    """The last three arguments ``(kb_euler, rk4, geodesic)`` of :func:`psm_step_kernel` and
+    :func:`psm_run_kernel` for the parameter vector ``params`` (:func:`kernel_params`): True for
+    the integrator method and error metric in use, None otherwise.
+
+    numba drops a branch ``if x is not None`` on an argument typed None before typing it, so a
+    set-up compiles the code of its own integrator and error metric only, and the default one
+    (ROS2, Euler-angle errors) none of the others' (docs/performance.md, "Cold start")."""
+    kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
+    return kb_euler, rk4, True if params[PARAMS.geodesic] == 1.0 else None
 
 
 def kernel_params(params: PSMParams, pmap: ProbabilityMap, pendulum: PendulumModel,

@@ -37,6 +37,7 @@ from .kernel import (
     COLUMNS,
     N_OUT,
     OUT,
+    code_selectors,
     kernel_params,
     psm_run_kernel,
     psm_step_kernel,
@@ -200,6 +201,7 @@ class PSM:
                                                     variant=p.pendulum_variant,
                                                     sequence=p.euler_sequence)
         self._params = kernel_params(p, pmap, self.pendulum, self.integrator)
+        self._selectors = code_selectors(self._params)
         self._pmap = np.ascontiguousarray(pmap.probability, dtype=float)
         self._sos = np.ascontiguousarray(design_lowpass(p, self.rate_hz))
         from scipy.signal import sosfilt_zi
@@ -261,7 +263,7 @@ class PSM:
         try:
             psm_step_kernel(np.asarray(q, dtype=float), np.asarray(rate, dtype=float), acc, dt,
                             reset, self._params, self._pmap, self._lowpass, self._basis,
-                            self._weight, st.vector, out)
+                            self._weight, st.vector, out, *self._selectors)
         except FloatingPointError as exc:
             raise _pendulum_error(t, exc) from None
         st.t_prev = t
@@ -306,7 +308,8 @@ class PSM:
         out = np.empty((n, N_OUT))
         with _numerical_failure_as_error(None):
             psm_run_kernel(quats, rates, np.ascontiguousarray(acc), dts, resets, self._params,
-                           self._pmap, self._lowpass, self._basis, self._weight, st.vector, out)
+                           self._pmap, self._lowpass, self._basis, self._weight, st.vector, out,
+                           *self._selectors)
         st.t_prev = float(arrays.t[-1])
         return output_frame(arrays.t, out)
 

@@ -427,7 +427,8 @@ def psm_kernel_line(m: Measurements) -> Line:
     def run() -> None:
         psm.reset()
         psm_run_kernel(quats, rates, arrays.acc, dts, resets, psm._params, psm._pmap,
-                       psm._lowpass, psm._basis, psm._weight, psm.state.vector, out)
+                       psm._lowpass, psm._basis, psm._weight, psm.state.vector, out,
+                       *psm._selectors)
 
     seconds = m.best(run)
     return Line("PSM compiled kernel alone", f"{n / seconds:,.0f} samples/s",

@@ -20,7 +20,12 @@ from integrator_experiment import (
     table1_model,
 )
 
-from psm.integrate import IntegratorConfig, integrate_interval, interval_kernel
+from psm.integrate import (
+    IntegratorConfig,
+    integrate_interval,
+    interval_kernel,
+    method_selectors,
+)
 
 REFERENCE = Path(__file__).parent / "data" / "integrator_radau_reference.npz"
 RATES_HZ = (10, 15, 100)
@@ -193,8 +198,9 @@ def test_bit_identical_repeat_and_aliasing_allowed():
     np.testing.assert_array_equal(first[0], second[0])
     np.testing.assert_array_equal(first[1], second[1])
     th, v = start.copy(), rate.copy()  # in place: th_out is th0, v_out is v0
-    interval_kernel(th, v, theta_m[0], dtheta_m[0], K, B, tau, 1 / 15, model.as_array(),
-                    IntegratorConfig().as_array(), th, v)
+    opts = IntegratorConfig().as_array()
+    interval_kernel(th, v, theta_m[0], dtheta_m[0], K, B, tau, 1 / 15, model.as_array(), opts,
+                    th, v, *method_selectors(opts))
     np.testing.assert_array_equal(th, first[0])
     np.testing.assert_array_equal(v, first[1])
 
