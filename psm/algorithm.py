@@ -206,16 +206,17 @@ def generalised_moment(roll: float, pitch: float, q: np.ndarray, force_world: np
 
 @njit(cache=True)
 def torque_force_part(f_m: np.ndarray, tan_phi: np.ndarray, f_hat: float, l_b: float,
-                      moment: bool, roll: float, pitch: float, q: np.ndarray,
+                      moment: bool | None, roll: float, pitch: float, q: np.ndarray,
                       work: np.ndarray, out: np.ndarray, sequence: int = 0) -> None:
     """τ̂ − c·G(θ_m) (N·m), Eq. (Thetorqueestimateupdate) read as τ_meas + (τ_meas − τ_safe).
 
-    componentwise (F, printed): 2 l_b F_m − l_b F̂ tan φ.
-    moment (A): 2 Q(F_m) − Q(F̂ tan φ) with Q(F) = Wᵀ(l_b e_z × RᵀF) and F in the world frame.
-    The caller adds c·G(θ_m), c = 1 or 2 (``torque_gravity``), with the same G as the
-    equation of motion.
+    componentwise (F, printed; ``moment`` None): 2 l_b F_m − l_b F̂ tan φ.
+    moment (A; ``moment`` True): 2 Q(F_m) − Q(F̂ tan φ) with Q(F) = Wᵀ(l_b e_z × RᵀF) and F in
+    the world frame.  ``moment`` None or True, not a bool: numba then compiles only the reading
+    in use.  The caller adds c·G(θ_m), c = 1 or 2 (``torque_gravity``), with the same G as
+    the equation of motion.
     """
-    if not moment:
+    if moment is None:
         for i in range(3):
             out[i] = 2.0 * l_b * f_m[i] - l_b * f_hat * tan_phi[i]
         return

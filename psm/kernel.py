@@ -17,6 +17,7 @@ over a whole recording (batch, the same function in a compiled loop), so the two
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -122,7 +123,7 @@ def state_blocks(state, n_sections, window):
 
 @njit(cache=True)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
-                    out, kb_euler, rk4, geodesic):
+                    out, kb_euler, rk4, geodesic, bilinear, moment):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
 
     Args:
@@ -132,8 +133,9 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         lowpass (n_sections, 8): the SOS rows then the unit-step initial state; dft_basis,
         dft_weight (``psm.levels.dft_basis``); state (:data:`STATE`).
         out (N_OUT,) receives :data:`COLUMNS` (layout :data:`OUT`).
-        kb_euler, rk4, geodesic: :func:`code_selectors` of ``params`` (True or None: the code of
-        the integrator and the error metric is chosen by them when numba compiles the kernel).
+        kb_euler, rk4, geodesic, bilinear, moment: :func:`code_selectors` of ``params`` (True or
+        None: the code of the integrator, the error metric, the safe node and the torque
+        reading is chosen by them when numba compiles the kernel).
     """
     c = params
     P = PARAMS
@@ -213,7 +215,7 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     v = map_coordinate(w_pred, 0.0, w_max, m)
     p_pred = directional_probability(pmap, u, v, d_tg, d_w, zero_overflow)
     # --- safest neighbour, fallback
-    if c[P.bilinear] == 1.0:
+    if bilinear is not None:
         p_best = bilinear_probability(pmap, u, v)
         if zero_overflow and v > m:
             p_best = -1.0
@@ -246,11 +248,10 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         gain_k[i] = c[P.K_c_x + i] + k_s
         gain_b[i] = c[P.B_c_x + i] + b_s
     # --- Eq. (Thetorqueestimateupdate): τ̂
-    moment = c[P.moment] == 1.0
     if c[P.force_removed] == 1.0:
         for i in range(3):
             f_m[i] = c[P.m_b] * a_mg[i]
-    elif moment:
+    elif moment is not None:
         remove_gravity(q, a_m, zeros3, f_m)
         for i in range(3):
             f_m[i] *= c[P.m_b]
@@ -334,23 +335,38 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
 
 @njit(cache=True)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
-                   state, out, kb_euler, rk4, geodesic):
+                   state, out, kb_euler, rk4, geodesic, bilinear, moment):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""
     for k in range(quats.shape[0]):
         psm_step_kernel(quats[k], rates[k], acc[k], dts[k], resets[k], params, pmap, lowpass,
-                        dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic)
+                        dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic, bilinear,
+                        moment)
 
 
-def code_selectors(params: np.ndarray) -> tuple[bool | None, bool | None, bool | None]:
-    """The last three arguments ``(kb_euler, rk4, geodesic)`` of :func:`psm_step_kernel` and
-    :func:`psm_run_kernel` for the parameter vector ``params`` (:func:`kernel_params`): True for
-    the integrator method and error metric in use, None otherwise.
+class CodeSelectors(NamedTuple):
+    """The last arguments of :func:`psm_step_kernel` and :func:`psm_run_kernel`: True where a
+    set-up uses that code, None where not (the option codes of the same name in :data:`PARAMS`
+    say the same; these choose the code when numba compiles the kernel)."""
+
+    kb_euler: bool | None  # integrator "kb_euler" (neither: "ros2")
+    rk4: bool | None  # integrator "rk4"
+    geodesic: bool | None  # error_metric "geodesic" (else "euler")
+    bilinear: bool | None  # safe_node "bilinear" (else "max")
+    moment: bool | None  # torque "moment" (else componentwise)
+
+
+def code_selectors(params: np.ndarray) -> CodeSelectors:
+    """The :class:`CodeSelectors` of the parameter vector ``params`` (:func:`kernel_params`).
 
     numba drops a branch ``if x is not None`` on an argument typed None before typing it, so a
-    set-up compiles the code of its own integrator and error metric only, and the default one
-    (ROS2, Euler-angle errors) none of the others' (docs/performance.md, "Cold start")."""
+    set-up compiles its own integrator, error metric, safe-node rule and torque reading only,
+    the default one none of the others (docs/performance.md, "Cold start")."""
     kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
-    return kb_euler, rk4, True if params[PARAMS.geodesic] == 1.0 else None
+
+    def chosen(field: str) -> bool | None:
+        return True if params[getattr(PARAMS, field)] == 1.0 else None
+
+    return CodeSelectors(kb_euler, rk4, chosen("geodesic"), chosen("bilinear"), chosen("moment"))
 
 
 def kernel_params(params: PSMParams, pmap: ProbabilityMap, pendulum: PendulumModel,
