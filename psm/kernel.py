@@ -36,7 +36,13 @@ from .algorithm import (
 from .config import PSMParams
 from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel, method_selectors
 from .levels import geodesic_errors, safety_level, spectral_means, tracking_errors
-from .orientation import SEQUENCE_CODES, angle_rates, quat_to_angles
+from .orientation import (
+    SEQUENCE_CODES,
+    euler_rates,
+    euler_rates_zxy,
+    quat_to_euler_zxy,
+    quat_to_euler_zyx,
+)
 from .pendulum import PENDULUM_SLOTS, PendulumModel, gravity_xy, pendulum_tuple
 from .preprocess import force_direction, lowpass_step, remove_gravity
 from .probability_map import ProbabilityMap
@@ -112,7 +118,7 @@ def state_size(n_sections: int, window: int) -> int:
     return STATE.blocks + 6 * n_sections + 2 * window
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def state_blocks(state, n_sections, window):
     """Views (low-pass state (n_sections, 2, 3), error windows (2, N_w)) into ``state``."""
     z0 = STATE.blocks
@@ -123,7 +129,7 @@ def state_blocks(state, n_sections, window):
 
 @njit(cache=True)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
-                    out, kb_euler, rk4, geodesic, bilinear, moment):
+                    out, kb_euler, rk4, geodesic, bilinear, moment, zyx):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
 
     Args:
@@ -133,9 +139,9 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         lowpass (n_sections, 8): the SOS rows then the unit-step initial state; dft_basis,
         dft_weight (``psm.levels.dft_basis``); state (:data:`STATE`).
         out (N_OUT,) receives :data:`COLUMNS` (layout :data:`OUT`).
-        kb_euler, rk4, geodesic, bilinear, moment: :func:`code_selectors` of ``params`` (True or
-        None: the code of the integrator, the error metric, the safe node and the torque
-        reading is chosen by them when numba compiles the kernel).
+        kb_euler, rk4, geodesic, bilinear, moment, zyx: :func:`code_selectors` of ``params``
+        (True or None: the code of the integrator, the error metric, the safe node, the torque
+        reading and the Euler sequence is chosen by them when numba compiles the kernel).
     """
     c = params
     P = PARAMS
@@ -161,11 +167,16 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     dth_m = scratch[27:30]
     zeros3 = scratch[30:33]
     # --- orientation: θ_m and θ̇_m in the Euler sequence
-    roll, pitch, yaw = quat_to_angles(q[0], q[1], q[2], q[3], seq)
+    # (psm.orientation.quat_to_angles and angle_rates, with the sequence chosen at compile time)
+    if zyx is not None:
+        roll, pitch, yaw = quat_to_euler_zyx(q[0], q[1], q[2], q[3])
+        r0, r1, r2 = euler_rates(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos])
+    else:
+        roll, pitch, yaw = quat_to_euler_zxy(q[0], q[1], q[2], q[3])
+        r0, r1, r2 = euler_rates_zxy(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos])
     th_m[0] = roll
     th_m[1] = pitch
     th_m[2] = yaw
-    r0, r1, r2 = angle_rates(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos], seq)
     dth_m[0] = r0
     dth_m[1] = r1
     dth_m[2] = r2
@@ -335,12 +346,12 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
 
 @njit(cache=True)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
-                   state, out, kb_euler, rk4, geodesic, bilinear, moment):
+                   state, out, kb_euler, rk4, geodesic, bilinear, moment, zyx):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""
     for k in range(quats.shape[0]):
         psm_step_kernel(quats[k], rates[k], acc[k], dts[k], resets[k], params, pmap, lowpass,
                         dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic, bilinear,
-                        moment)
+                        moment, zyx)
 
 
 class CodeSelectors(NamedTuple):
@@ -353,20 +364,23 @@ class CodeSelectors(NamedTuple):
     geodesic: bool | None  # error_metric "geodesic" (else "euler")
     bilinear: bool | None  # safe_node "bilinear" (else "max")
     moment: bool | None  # torque "moment" (else componentwise)
+    zyx: bool | None  # euler_sequence "zyx" (else "zxy")
 
 
 def code_selectors(params: np.ndarray) -> CodeSelectors:
     """The :class:`CodeSelectors` of the parameter vector ``params`` (:func:`kernel_params`).
 
     numba drops a branch ``if x is not None`` on an argument typed None before typing it, so a
-    set-up compiles its own integrator, error metric, safe-node rule and torque reading only,
-    the default one none of the others (docs/performance.md, "Cold start")."""
+    set-up compiles its own integrator, error metric, safe-node rule, torque reading and Euler
+    sequence only, the default one none of the others (docs/performance.md, "Cold start")."""
     kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
 
     def chosen(field: str) -> bool | None:
         return True if params[getattr(PARAMS, field)] == 1.0 else None
 
-    return CodeSelectors(kb_euler, rk4, chosen("geodesic"), chosen("bilinear"), chosen("moment"))
+    zyx = True if params[PARAMS.sequence] == SEQUENCE_CODES["zyx"] else None
+    return CodeSelectors(kb_euler, rk4, chosen("geodesic"), chosen("bilinear"), chosen("moment"),
+                         zyx)
 
 
 def kernel_params(params: PSMParams, pmap: ProbabilityMap, pendulum: PendulumModel,
