@@ -66,6 +66,7 @@ from psm.pendulum import (
     mass_matrix,
     matvec3,
     pendulum_tuple,
+    variant_selectors,
     vec3,
     wrap_scalar,
     wrapped_scalar,
@@ -134,7 +135,7 @@ class IntegratorConfig:
 
 
 @njit(cache=True)
-def _ros2_substep(t0, t1, t2, v0, v1, v2, h, p, th_m, v_m, gain_k, gain_b, tau):
+def _ros2_substep(t0, t1, t2, v0, v1, v2, h, p, th_m, v_m, gain_k, gain_b, tau, zyx, paper):
     """One ROS2 substep of length ``h`` [s] from ``θ = (t0, t1, t2)``, ``θ̇ = (v0, v1, v2)``;
     returns the new ``(θ, θ̇)`` as six floats.  ``p`` and the held inputs may be tuples of floats
     (as ``interval_kernel`` passes them): then nothing is allocated or reference counted in the
@@ -142,7 +143,8 @@ def _ros2_substep(t0, t1, t2, v0, v1, v2, h, p, th_m, v_m, gain_k, gain_b, tau):
     gh = _GAMMA * h
     sx, cx, sy, cy = math.sin(t0), math.cos(t0), math.sin(t1), math.cos(t1)
     m00, m01, m02, m11, m12, m22, f0, f1, f2 = eom_scalar(t0, t1, t2, v0, v1, v2, sx, cx, sy, cy,
-                                                          p, th_m, v_m, gain_k, gain_b, tau)
+                                                          p, th_m, v_m, gain_k, gain_b, tau, zyx,
+                                                          paper)
     # stiffness diag(K) + ∂G/∂θ (stiffness_matrix_trig), symmetric, third row and column 0
     mgl = gravity_moment(p)
     s00 = gain_k[0] + mgl * cx * cy
@@ -172,7 +174,7 @@ def _ros2_substep(t0, t1, t2, v0, v1, v2, h, p, th_m, v_m, gain_k, gain_b, tau):
     # stage 2: r = f(y1) − 2 k1, then M r_v − gh Kt r_θ
     n00, n01, n02, n11, n12, n22, g0, g1, g2 = eom_scalar(
         a0, a1, a2, b0, b1, b2, math.sin(a0), math.cos(a0), math.sin(a1), math.cos(a1), p, th_m,
-        v_m, gain_k, gain_b, tau)
+        v_m, gain_k, gain_b, tau, zyx, paper)
     j00, j01, j02, j10, j11, j12, j20, j21, j22 = inverse3_symmetric(n00, n01, n02, n11, n12,
                                                                      n22)
     acc0 = j00 * g0 + j01 * g1 + j02 * g2
@@ -210,13 +212,15 @@ def method_selectors(opts: np.ndarray) -> tuple[bool | None, bool | None]:
 
 @njit(cache=True, inline="always")
 def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out, v_out,
-                    kb_euler, rk4):
+                    kb_euler, rk4, zyx, paper):
     """Advance ``(θ, θ̇)`` over ``dt`` [s] with held inputs; write ``th_out``, ``v_out`` (3,).
 
     ``p = PendulumModel.as_array()``, ``opts = IntegratorConfig.as_array()``, ``kb_euler, rk4 =
-    method_selectors(opts)`` (the method's code is chosen by these, at compile time).  Returns
-    True if the middle Euler angle was clamped at ``pitch_limit_rad``.  ``th_out``, ``v_out``
-    may be ``th0``, ``v0`` themselves (not the held inputs).  Callable from other numba code.
+    method_selectors(opts)`` (the method's code is chosen by these, at compile time), ``zyx,
+    paper = psm.pendulum.variant_selectors(p)`` (the form of the equations of motion
+    likewise).  Returns True if the middle Euler angle was clamped at ``pitch_limit_rad``.
+    ``th_out``, ``v_out`` may be ``th0``, ``v0`` themselves (not the held inputs).  Callable
+    from other numba code.
     """
     h_next, growth = opts[_I.first_substep_s], opts[_I.substep_growth]
     h_max, pitch_limit = opts[_I.max_substep_s], opts[_I.pitch_limit_rad]
@@ -287,7 +291,7 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
                 v[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
         else:  # ROS2
             th[0], th[1], th[2], v[0], v[1], v[2] = _ros2_substep(
-                th[0], th[1], th[2], v[0], v[1], v[2], h, pend, *inputs)
+                th[0], th[1], th[2], v[0], v[1], v[2], h, pend, *inputs, zyx, paper)
         if not math.isfinite(th[0] + th[1] + th[2] + v[0] + v[1] + v[2]):
             raise FloatingPointError(
                 "psm.integrate: the pendulum state became NaN/inf (an explicit method beyond its "
@@ -336,12 +340,13 @@ def integrate_interval(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt: float
     th_out = np.empty(3)
     v_out = np.empty(3)
     opts = _as_array(config)
+    p = _as_array(model)
     clamped = interval_kernel(
         np.asarray(theta, dtype=np.float64), np.asarray(dtheta, dtype=np.float64),
         np.asarray(theta_m, dtype=np.float64), np.asarray(dtheta_m, dtype=np.float64),
         np.asarray(K, dtype=np.float64), np.asarray(B, dtype=np.float64),
-        np.asarray(tau, dtype=np.float64), float(dt), _as_array(model), opts, th_out, v_out,
-        *method_selectors(opts))
+        np.asarray(tau, dtype=np.float64), float(dt), p, opts, th_out, v_out,
+        *method_selectors(opts), *variant_selectors(p))
     return th_out, v_out, bool(clamped)
 
 

@@ -43,7 +43,13 @@ from .orientation import (
     quat_to_euler_zxy,
     quat_to_euler_zyx,
 )
-from .pendulum import PENDULUM_SLOTS, PendulumModel, gravity_xy, pendulum_tuple
+from .pendulum import (
+    PENDULUM_SLOTS,
+    PendulumModel,
+    gravity_xy,
+    pendulum_tuple,
+    variant_selectors,
+)
 from .preprocess import force_direction, lowpass_step, remove_gravity
 from .probability_map import ProbabilityMap
 from .reduced import OMEGA_CODES, THETA_G_CODES, angular_speed, theta_g
@@ -129,7 +135,7 @@ def state_blocks(state, n_sections, window):
 
 @njit(cache=True)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
-                    out, kb_euler, rk4, geodesic, bilinear, moment, zyx):
+                    out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
 
     Args:
@@ -139,9 +145,10 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         lowpass (n_sections, 8): the SOS rows then the unit-step initial state; dft_basis,
         dft_weight (``psm.levels.dft_basis``); state (:data:`STATE`).
         out (N_OUT,) receives :data:`COLUMNS` (layout :data:`OUT`).
-        kb_euler, rk4, geodesic, bilinear, moment, zyx: :func:`code_selectors` of ``params``
-        (True or None: the code of the integrator, the error metric, the safe node, the torque
-        reading and the Euler sequence is chosen by them when numba compiles the kernel).
+        kb_euler, rk4, geodesic, bilinear, moment, zyx, paper: :func:`code_selectors` of
+        ``params`` (True or None: the code of the integrator, the error metric, the safe node,
+        the torque reading, the Euler sequence and the pendulum's equations of motion is chosen
+        by them when numba compiles the kernel).
     """
     c = params
     P = PARAMS
@@ -283,7 +290,7 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
             dtheta[i] = dth_m[i]
     else:
         clamped = interval_kernel(theta, dtheta, th_m, dth_m, gain_k, gain_b, tau,
-                                  dt, pend, integ, theta, dtheta, kb_euler, rk4)
+                                  dt, pend, integ, theta, dtheta, kb_euler, rk4, zyx, paper)
     # --- Eq. (Safetyformulationcase): errors, spectral means, levels
     if geodesic is not None:
         e_th, e_w = geodesic_errors(theta, q, dtheta, rate, seq, c[P.error_scale])
@@ -346,12 +353,12 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
 
 @njit(cache=True)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
-                   state, out, kb_euler, rk4, geodesic, bilinear, moment, zyx):
+                   state, out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""
     for k in range(quats.shape[0]):
         psm_step_kernel(quats[k], rates[k], acc[k], dts[k], resets[k], params, pmap, lowpass,
                         dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic, bilinear,
-                        moment, zyx)
+                        moment, zyx, paper)
 
 
 class CodeSelectors(NamedTuple):
@@ -365,22 +372,28 @@ class CodeSelectors(NamedTuple):
     bilinear: bool | None  # safe_node "bilinear" (else "max")
     moment: bool | None  # torque "moment" (else componentwise)
     zyx: bool | None  # euler_sequence "zyx" (else "zxy")
+    paper: bool | None  # pendulum_variant "paper" (else "consistent")
 
 
 def code_selectors(params: np.ndarray) -> CodeSelectors:
     """The :class:`CodeSelectors` of the parameter vector ``params`` (:func:`kernel_params`).
 
     numba drops a branch ``if x is not None`` on an argument typed None before typing it, so a
-    set-up compiles its own integrator, error metric, safe-node rule, torque reading and Euler
-    sequence only, the default one none of the others (docs/performance.md, "Cold start")."""
+    set-up compiles its own integrator, error metric, safe-node rule, torque reading, Euler
+    sequence and pendulum form only, the default one none of the others (docs/performance.md,
+    "Cold start")."""
     kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
 
     def chosen(field: str) -> bool | None:
         return True if params[getattr(PARAMS, field)] == 1.0 else None
 
     zyx = True if params[PARAMS.sequence] == SEQUENCE_CODES["zyx"] else None
+    pendulum_zyx, paper = variant_selectors(params[_PEND0:_PEND1])
+    if pendulum_zyx != zyx:
+        raise ValueError("kernel parameters: the pendulum's Euler sequence differs from the "
+                         "PSM's")
     return CodeSelectors(kb_euler, rk4, chosen("geodesic"), chosen("bilinear"), chosen("moment"),
-                         zyx)
+                         zyx, paper)
 
 
 def kernel_params(params: PSMParams, pmap: ProbabilityMap, pendulum: PendulumModel,

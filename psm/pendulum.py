@@ -197,6 +197,12 @@ def vec3(a):
     return (a[0], a[1], a[2])
 
 
+def variant_selectors(p: np.ndarray) -> tuple[bool | None, bool | None]:
+    """The ``(zyx, paper)`` arguments of :func:`mass_and_coriolis_trig` (and of the functions
+    that pass them on) that compile only the form of ``p = PendulumModel.as_array()``."""
+    return (True if p[_P.sequence] == 0.0 else None, True if p[_P.variant] != 0.0 else None)
+
+
 @njit(cache=True)
 def wrap_scalar(a):
     """Angle [rad] wrapped into (−π, π] (scalar :func:`wrap_angle`): ``π − (π − a) mod 2π``.
@@ -246,12 +252,12 @@ def mass_and_coriolis(th, v, p, mass, cor):
     """:func:`mass_and_coriolis_trig` at θ = ``th`` [rad]."""
     m00, m01, m02, m11, m12, m22, cor[0], cor[1], cor[2] = mass_and_coriolis_trig(
         math.sin(th[0]), math.cos(th[0]), math.sin(th[1]), math.cos(th[1]), v[0], v[1], v[2],
-        pendulum_tuple(p))
+        pendulum_tuple(p), True, True)
     _fill_symmetric(mass, m00, m01, m02, m11, m12, m22)
 
 
 @njit(cache=True)
-def mass_and_coriolis_trig(sx, cx, sy, cy, v0, v1, v2, p):
+def mass_and_coriolis_trig(sx, cx, sy, cy, v0, v1, v2, p, zyx, paper):
     """``(M00, M01, M02, M11, M12, M22, c0, c1, c2)``: the upper triangle of ``M(θ)`` [kg·m²]
     (symmetric) and ``C(θ, θ̇) θ̇`` [N·m], with ``sx, cx, sy, cy`` the sines and cosines of θx, θy
     and ``θ̇ = (v0, v1, v2)`` [rad/s].  Scalars only (no arrays, so no reference counting in the
@@ -262,54 +268,16 @@ def mass_and_coriolis_trig(sx, cx, sy, cy, v0, v1, v2, p):
     spring and damper terms, with the printed ``l̇`` (θ̇x coefficient ``sin 2θx sin²θy``, where the
     derivative has ``cos²θy``) and ``l'_x = l'_y = l̇ = 0`` when ``l < 1e-9`` (``l·l'`` in closed
     form, continuous at upright).
+
+    ``zyx``, ``paper``: True where the consistent-ZYX and the printed forms may be taken (``p``'s
+    codes then choose at run time), None where not: numba drops the branch of a None argument
+    when it compiles, so the PSM kernel compiles only its own form (:func:`variant_selectors`;
+    callers that take any ``p`` pass True, True).
     """
     m_b, l_b, jx, jy, jz = p[_P.m_b], p[_P.l_b], p[_P.J_x], p[_P.J_y], p[_P.J_z]
     dx, dy, dz = v0, v1, v2
     ml2 = m_b * l_b * l_b
-    if p[_P.variant] == 0.0 and p[_P.sequence] == 1.0:
-        # ZXY: W rows (cy, 0, -sy cx), (0, 1, sx), (sy, 0, cx cy); M = Wᵀ J_O W
-        ax, ay = jx + ml2, jy + ml2
-        m00 = ax * cy * cy + jz * sy * sy
-        m01 = 0.0
-        m02 = (jz - ax) * sy * cy * cx
-        m11 = ay
-        m12 = ay * sx
-        m22 = ax * sy * sy * cx * cx + ay * sx * sx + jz * cx * cx * cy * cy
-        w0 = cy * dx - sy * cx * dz
-        w1 = dy + sx * dz
-        w2 = sy * dx + cx * cy * dz
-        u0 = -sy * dy * dx + (sy * sx * dx - cy * cx * dy) * dz
-        u1 = cx * dx * dz
-        u2 = cy * dy * dx - (sx * cy * dx + cx * sy * dy) * dz
-        b0 = ax * u0 + (w1 * jz * w2 - w2 * ay * w1)
-        b1 = ay * u1 + (w2 * ax * w0 - w0 * jz * w2)
-        b2 = jz * u2 + (w0 * ay * w1 - w1 * ax * w0)
-        c0 = cy * b0 + sy * b2
-        c1 = b1
-        c2 = -sy * cx * b0 + sx * b1 + cx * cy * b2
-    elif p[_P.variant] == 0.0:
-        ax, ay = jx + ml2, jy + ml2
-        # W rows: (1, 0, -sy), (0, cx, sx cy), (0, -sx, cx cy)
-        m00 = ax
-        m01 = 0.0
-        m02 = -ax * sy
-        m11 = ay * cx * cx + jz * sx * sx
-        m12 = (ay - jz) * sx * cx * cy
-        m22 = ax * sy * sy + ay * sx * sx * cy * cy + jz * cx * cx * cy * cy
-        w0 = dx - sy * dz
-        w1 = cx * dy + sx * cy * dz
-        w2 = -sx * dy + cx * cy * dz
-        u0 = -cy * dy * dz
-        u1 = -sx * dx * dy + (cx * cy * dx - sx * sy * dy) * dz
-        u2 = -cx * dx * dy - (sx * cy * dx + cx * sy * dy) * dz
-        # b = J_O Ẇθ̇ + ω × J_O ω
-        b0 = ax * u0 + (w1 * jz * w2 - w2 * ay * w1)
-        b1 = ay * u1 + (w2 * ax * w0 - w0 * jz * w2)
-        b2 = jz * u2 + (w0 * ay * w1 - w1 * ax * w0)
-        c0 = b0
-        c1 = cx * b1 - sx * b2
-        c2 = -sy * b0 + sx * cy * b1 + cx * cy * b2
-    else:
+    if paper is not None and p[_P.variant] != 0.0:
         l = math.sqrt((sy * cx) ** 2 + sx * sx)
         ll_x = sx * cx * cy * cy
         ll_y = sy * cy * cx * cx
@@ -333,6 +301,49 @@ def mass_and_coriolis_trig(sx, cx, sy, cy, v0, v1, v2, p):
         c2 = (-m_b * l_b * l * (dx * dx + dy * dy) * cx * cy
                   + 2.0 * m_b * l_b * l * dx * dy * sx * sy
                   - m_b * (l_b * l_dot * dx * cy * sx + l_b * l_dot * dy * sy * cx))
+    elif zyx is not None and p[_P.sequence] == 0.0:
+        ax, ay = jx + ml2, jy + ml2
+        # W rows: (1, 0, -sy), (0, cx, sx cy), (0, -sx, cx cy)
+        m00 = ax
+        m01 = 0.0
+        m02 = -ax * sy
+        m11 = ay * cx * cx + jz * sx * sx
+        m12 = (ay - jz) * sx * cx * cy
+        m22 = ax * sy * sy + ay * sx * sx * cy * cy + jz * cx * cx * cy * cy
+        w0 = dx - sy * dz
+        w1 = cx * dy + sx * cy * dz
+        w2 = -sx * dy + cx * cy * dz
+        u0 = -cy * dy * dz
+        u1 = -sx * dx * dy + (cx * cy * dx - sx * sy * dy) * dz
+        u2 = -cx * dx * dy - (sx * cy * dx + cx * sy * dy) * dz
+        # b = J_O Ẇθ̇ + ω × J_O ω
+        b0 = ax * u0 + (w1 * jz * w2 - w2 * ay * w1)
+        b1 = ay * u1 + (w2 * ax * w0 - w0 * jz * w2)
+        b2 = jz * u2 + (w0 * ay * w1 - w1 * ax * w0)
+        c0 = b0
+        c1 = cx * b1 - sx * b2
+        c2 = -sy * b0 + sx * cy * b1 + cx * cy * b2
+    else:
+        # ZXY: W rows (cy, 0, -sy cx), (0, 1, sx), (sy, 0, cx cy); M = Wᵀ J_O W
+        ax, ay = jx + ml2, jy + ml2
+        m00 = ax * cy * cy + jz * sy * sy
+        m01 = 0.0
+        m02 = (jz - ax) * sy * cy * cx
+        m11 = ay
+        m12 = ay * sx
+        m22 = ax * sy * sy * cx * cx + ay * sx * sx + jz * cx * cx * cy * cy
+        w0 = cy * dx - sy * cx * dz
+        w1 = dy + sx * dz
+        w2 = sy * dx + cx * cy * dz
+        u0 = -sy * dy * dx + (sy * sx * dx - cy * cx * dy) * dz
+        u1 = cx * dx * dz
+        u2 = cy * dy * dx - (sx * cy * dx + cx * sy * dy) * dz
+        b0 = ax * u0 + (w1 * jz * w2 - w2 * ay * w1)
+        b1 = ay * u1 + (w2 * ax * w0 - w0 * jz * w2)
+        b2 = jz * u2 + (w0 * ay * w1 - w1 * ax * w0)
+        c0 = cy * b0 + sy * b2
+        c1 = b1
+        c2 = -sy * cx * b0 + sx * b1 + cx * cy * b2
     return m00, m01, m02, m11, m12, m22, c0, c1, c2
 
 
@@ -346,14 +357,15 @@ def eom_terms(th, v, p, th_m, v_m, gain_k, gain_b, tau, mass, force):
 
 
 @njit(cache=True)
-def eom_scalar(t0, t1, t2, v0, v1, v2, sx, cx, sy, cy, p, th_m, v_m, gain_k, gain_b, tau):
+def eom_scalar(t0, t1, t2, v0, v1, v2, sx, cx, sy, cy, p, th_m, v_m, gain_k, gain_b, tau, zyx,
+               paper):
     """``(M00, M01, M02, M11, M12, M22, f0, f1, f2)``: the upper triangle of ``M(θ)`` and
     ``τ − Cθ̇ − G − K·wrap(θ − θ_m) − B(θ̇ − θ̇_m)`` [N·m] at ``θ = (t0, t1, t2)`` [rad],
     ``θ̇ = (v0, v1, v2)`` [rad/s], with the sines and cosines of θx, θy given
     (``Eq:MotionEquationGeneral``; every angle difference wrapped into (−π, π], bit for bit
-    unchanged inside it)."""
+    unchanged inside it); ``zyx``, ``paper`` as :func:`mass_and_coriolis_trig`."""
     m00, m01, m02, m11, m12, m22, c0, c1, c2 = mass_and_coriolis_trig(sx, cx, sy, cy, v0, v1, v2,
-                                                                       p)
+                                                                       p, zyx, paper)
     g0, g1 = gravity_xy_trig(sx, cx, sy, cy, p)
     e0 = wrapped_scalar(t0 - th_m[0])
     e1 = wrapped_scalar(t1 - th_m[1])
@@ -369,7 +381,7 @@ def eom_terms_trig(th, sx, cx, sy, cy, v, p, th_m, v_m, gain_k, gain_b, tau, mas
     """:func:`eom_terms` with ``sx, cx, sy, cy`` the sines and cosines of θx, θy given."""
     m00, m01, m02, m11, m12, m22, force[0], force[1], force[2] = eom_scalar(
         th[0], th[1], th[2], v[0], v[1], v[2], sx, cx, sy, cy, pendulum_tuple(p), vec3(th_m),
-        vec3(v_m), vec3(gain_k), vec3(gain_b), vec3(tau))
+        vec3(v_m), vec3(gain_k), vec3(gain_b), vec3(tau), True, True)
     _fill_symmetric(mass, m00, m01, m02, m11, m12, m22)
 
 

@@ -26,6 +26,7 @@ from psm.integrate import (
     interval_kernel,
     method_selectors,
 )
+from psm.pendulum import variant_selectors
 
 REFERENCE = Path(__file__).parent / "data" / "integrator_radau_reference.npz"
 RATES_HZ = (10, 15, 100)
@@ -199,8 +200,9 @@ def test_bit_identical_repeat_and_aliasing_allowed():
     np.testing.assert_array_equal(first[1], second[1])
     th, v = start.copy(), rate.copy()  # in place: th_out is th0, v_out is v0
     opts = IntegratorConfig().as_array()
-    interval_kernel(th, v, theta_m[0], dtheta_m[0], K, B, tau, 1 / 15, model.as_array(), opts,
-                    th, v, *method_selectors(opts))
+    p = model.as_array()
+    interval_kernel(th, v, theta_m[0], dtheta_m[0], K, B, tau, 1 / 15, p, opts, th, v,
+                    *method_selectors(opts), *variant_selectors(p))
     np.testing.assert_array_equal(th, first[0])
     np.testing.assert_array_equal(v, first[1])
 
