@@ -17,6 +17,7 @@ over a whole recording (batch, the same function in a compiled loop), so the two
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -33,10 +34,22 @@ from .algorithm import (
     torque_force_part,
 )
 from .config import PSMParams
-from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel
+from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel, method_selectors
 from .levels import geodesic_errors, safety_level, spectral_means, tracking_errors
-from .orientation import SEQUENCE_CODES, angle_rates, quat_to_angles
-from .pendulum import PENDULUM_SLOTS, PendulumModel, gravity_xy, pendulum_tuple
+from .orientation import (
+    SEQUENCE_CODES,
+    euler_rates,
+    euler_rates_zxy,
+    quat_to_euler_zxy,
+    quat_to_euler_zyx,
+)
+from .pendulum import (
+    PENDULUM_SLOTS,
+    PendulumModel,
+    gravity_xy,
+    pendulum_tuple,
+    variant_selectors,
+)
 from .preprocess import force_direction, lowpass_step, remove_gravity
 from .probability_map import ProbabilityMap
 from .reduced import OMEGA_CODES, THETA_G_CODES, angular_speed, theta_g
@@ -111,7 +124,7 @@ def state_size(n_sections: int, window: int) -> int:
     return STATE.blocks + 6 * n_sections + 2 * window
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def state_blocks(state, n_sections, window):
     """Views (low-pass state (n_sections, 2, 3), error windows (2, N_w)) into ``state``."""
     z0 = STATE.blocks
@@ -122,7 +135,7 @@ def state_blocks(state, n_sections, window):
 
 @njit(cache=True)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
-                    out):
+                    out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
 
     Args:
@@ -132,6 +145,10 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         lowpass (n_sections, 8): the SOS rows then the unit-step initial state; dft_basis,
         dft_weight (``psm.levels.dft_basis``); state (:data:`STATE`).
         out (N_OUT,) receives :data:`COLUMNS` (layout :data:`OUT`).
+        kb_euler, rk4, geodesic, bilinear, moment, zyx, paper: :func:`code_selectors` of
+        ``params`` (True or None: the code of the integrator, the error metric, the safe node,
+        the torque reading, the Euler sequence and the pendulum's equations of motion is chosen
+        by them when numba compiles the kernel).
     """
     c = params
     P = PARAMS
@@ -157,11 +174,16 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     dth_m = scratch[27:30]
     zeros3 = scratch[30:33]
     # --- orientation: θ_m and θ̇_m in the Euler sequence
-    roll, pitch, yaw = quat_to_angles(q[0], q[1], q[2], q[3], seq)
+    # (psm.orientation.quat_to_angles and angle_rates, with the sequence chosen at compile time)
+    if zyx is not None:
+        roll, pitch, yaw = quat_to_euler_zyx(q[0], q[1], q[2], q[3])
+        r0, r1, r2 = euler_rates(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos])
+    else:
+        roll, pitch, yaw = quat_to_euler_zxy(q[0], q[1], q[2], q[3])
+        r0, r1, r2 = euler_rates_zxy(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos])
     th_m[0] = roll
     th_m[1] = pitch
     th_m[2] = yaw
-    r0, r1, r2 = angle_rates(roll, pitch, rate[0], rate[1], rate[2], c[P.min_cos], seq)
     dth_m[0] = r0
     dth_m[1] = r1
     dth_m[2] = r2
@@ -211,7 +233,7 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     v = map_coordinate(w_pred, 0.0, w_max, m)
     p_pred = directional_probability(pmap, u, v, d_tg, d_w, zero_overflow)
     # --- safest neighbour, fallback
-    if c[P.bilinear] == 1.0:
+    if bilinear is not None:
         p_best = bilinear_probability(pmap, u, v)
         if zero_overflow and v > m:
             p_best = -1.0
@@ -244,11 +266,10 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         gain_k[i] = c[P.K_c_x + i] + k_s
         gain_b[i] = c[P.B_c_x + i] + b_s
     # --- Eq. (Thetorqueestimateupdate): τ̂
-    moment = c[P.moment] == 1.0
     if c[P.force_removed] == 1.0:
         for i in range(3):
             f_m[i] = c[P.m_b] * a_mg[i]
-    elif moment:
+    elif moment is not None:
         remove_gravity(q, a_m, zeros3, f_m)
         for i in range(3):
             f_m[i] *= c[P.m_b]
@@ -269,9 +290,9 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
             dtheta[i] = dth_m[i]
     else:
         clamped = interval_kernel(theta, dtheta, th_m, dth_m, gain_k, gain_b, tau,
-                                  dt, pend, integ, theta, dtheta)
+                                  dt, pend, integ, theta, dtheta, kb_euler, rk4, zyx, paper)
     # --- Eq. (Safetyformulationcase): errors, spectral means, levels
-    if c[P.geodesic] == 1.0:
+    if geodesic is not None:
         e_th, e_w = geodesic_errors(theta, q, dtheta, rate, seq, c[P.error_scale])
     else:
         e_th, e_w = tracking_errors(theta, th_m, dtheta, dth_m, c[P.error_scale])
@@ -332,11 +353,47 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
 
 @njit(cache=True)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
-                   state, out):
+                   state, out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""
     for k in range(quats.shape[0]):
         psm_step_kernel(quats[k], rates[k], acc[k], dts[k], resets[k], params, pmap, lowpass,
-                        dft_basis, dft_weight, state, out[k])
+                        dft_basis, dft_weight, state, out[k], kb_euler, rk4, geodesic, bilinear,
+                        moment, zyx, paper)
+
+
+class CodeSelectors(NamedTuple):
+    """The last arguments of :func:`psm_step_kernel` and :func:`psm_run_kernel`: True where a
+    set-up uses that code, None where not (the option codes of the same name in :data:`PARAMS`
+    say the same; these choose the code when numba compiles the kernel)."""
+
+    kb_euler: bool | None  # integrator "kb_euler" (neither: "ros2")
+    rk4: bool | None  # integrator "rk4"
+    geodesic: bool | None  # error_metric "geodesic" (else "euler")
+    bilinear: bool | None  # safe_node "bilinear" (else "max")
+    moment: bool | None  # torque "moment" (else componentwise)
+    zyx: bool | None  # euler_sequence "zyx" (else "zxy")
+    paper: bool | None  # pendulum_variant "paper" (else "consistent")
+
+
+def code_selectors(params: np.ndarray) -> CodeSelectors:
+    """The :class:`CodeSelectors` of the parameter vector ``params`` (:func:`kernel_params`).
+
+    numba drops a branch ``if x is not None`` on an argument typed None before typing it, so a
+    set-up compiles its own integrator, error metric, safe-node rule, torque reading, Euler
+    sequence and pendulum form only, the default one none of the others (docs/performance.md,
+    "Cold start")."""
+    kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
+
+    def chosen(field: str) -> bool | None:
+        return True if params[getattr(PARAMS, field)] == 1.0 else None
+
+    zyx = True if params[PARAMS.sequence] == SEQUENCE_CODES["zyx"] else None
+    pendulum_zyx, paper = variant_selectors(params[_PEND0:_PEND1])
+    if pendulum_zyx != zyx:
+        raise ValueError("kernel parameters: the pendulum's Euler sequence differs from the "
+                         "PSM's")
+    return CodeSelectors(kb_euler, rk4, chosen("geodesic"), chosen("bilinear"), chosen("moment"),
+                         zyx, paper)
 
 
 def kernel_params(params: PSMParams, pmap: ProbabilityMap, pendulum: PendulumModel,
