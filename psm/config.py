@@ -1,6 +1,8 @@
 """Parameters of the Predictive Safety Model: Table I of the paper plus every open choice.
 
-One frozen dataclass, :class:`PSMParams`. Its numeric defaults are the paper's Table I; every place
+Two frozen dataclasses: :class:`PSMParams`, and :class:`OrientationConfig` (the orientation
+filter, ``psm.orientation``; here so that a command line can name it without compiling
+anything). :class:`PSMParams`'s numeric defaults are the paper's Table I; every place
 where the paper is ambiguous ("audit item N": ``docs/paper_audit.md`` §3, item N) is a named
 string option whose default
 is the audit's faithful reading **F** unless a better-justified reading is documented beside it
@@ -259,3 +261,30 @@ class PSMParams:
         return cls(**clean)
 
 
+FILTERS = ("vqf", "imufusion")
+"""``OrientationConfig.filter``: the filters ``psm.orientation.OrientationFilter`` runs."""
+
+
+@dataclass(frozen=True)
+class OrientationConfig:
+    """Choice and settings of the orientation filter.
+
+    Attributes:
+        filter: "vqf" (default) or "imufusion".
+        use_magnetometer: use mag columns (9-axis) or not (6-axis, tilt only).
+        mag_rate_hz: Hz, the magnetometer's own update rate (VQF ``magTs``).
+        tau_acc_s: s, VQF accelerometer correction time constant (VQF default 3 s).
+    """
+
+    filter: str = "vqf"
+    use_magnetometer: bool = True
+    mag_rate_hz: float = 20.0
+    tau_acc_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.filter not in FILTERS:
+            raise ValueError(f"OrientationConfig.filter={self.filter!r}: allowed values {FILTERS}")
+        if not (math.isfinite(self.mag_rate_hz) and self.mag_rate_hz > 0):
+            raise ValueError("OrientationConfig.mag_rate_hz must be a finite number > 0")
+        if not (math.isfinite(self.tau_acc_s) and self.tau_acc_s > 0):
+            raise ValueError("OrientationConfig.tau_acc_s must be a finite number > 0")

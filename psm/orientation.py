@@ -33,44 +33,18 @@ clamped to ``cos(pitch_limit)`` so they stay finite at gimbal lock (``docs/paper
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from .config import FILTERS, OrientationConfig  # noqa: F401 (public here too, as before)
 from .contract import STANDARD_GRAVITY
 
-FILTERS = ("vqf", "imufusion")
 SEQUENCE_CODES = {"zyx": 0, "zxy": 1}
 """Code of each ``PSMParams.euler_sequence`` in the compiled kernels."""
 LOCK_AXIS = {"zyx": 1, "zxy": 0}
 """Index in θ of each sequence's middle angle (±π/2 at gimbal lock)."""
 _DEG = 180.0 / math.pi
-
-
-@dataclass(frozen=True)
-class OrientationConfig:
-    """Choice and settings of the orientation filter.
-
-    Attributes:
-        filter: "vqf" (default) or "imufusion".
-        use_magnetometer: use mag columns (9-axis) or not (6-axis, tilt only).
-        mag_rate_hz: Hz, the magnetometer's own update rate (VQF ``magTs``).
-        tau_acc_s: s, VQF accelerometer correction time constant (VQF default 3 s).
-    """
-
-    filter: str = "vqf"
-    use_magnetometer: bool = True
-    mag_rate_hz: float = 20.0
-    tau_acc_s: float = 3.0
-
-    def __post_init__(self) -> None:
-        if self.filter not in FILTERS:
-            raise ValueError(f"OrientationConfig.filter={self.filter!r}: allowed values {FILTERS}")
-        if not (math.isfinite(self.mag_rate_hz) and self.mag_rate_hz > 0):
-            raise ValueError("OrientationConfig.mag_rate_hz must be a finite number > 0")
-        if not (math.isfinite(self.tau_acc_s) and self.tau_acc_s > 0):
-            raise ValueError("OrientationConfig.tau_acc_s must be a finite number > 0")
 
 
 class OrientationFilter:

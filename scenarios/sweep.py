@@ -66,6 +66,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -85,6 +86,7 @@ from scenarios.evaluation import (
     CALIBRATED_SUFFIX,
     CONSTRAINTS,
     EVENT_GRACE_S,
+    PSM_DETECTOR,
     Evidence,
     FalseAlarmBudget,
     collect_evidence,
@@ -94,17 +96,6 @@ from scenarios.evaluation import (
 )
 from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
 from scenarios.seeds import EVALUATION_SEED
-from scenarios.spec import (
-    PSM_DETECTOR,
-    MapRef,
-    TrialSpec,
-    build_spec_psm,
-    calibration_thresholds,
-    record_spec,
-    simulate_pair_spec,
-    simulate_spec,
-    spec_detectors,
-)
 from scenarios.variants import (
     AXES,
     PSMVariant,
@@ -120,8 +111,10 @@ from scenarios.variants import (
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
 from sim.participants import PARTICIPANTS
-from sim.recording import read_recording, write_recording
-from sim.trial import TrialKey
+from sim.trial_key import TrialKey
+
+if TYPE_CHECKING:
+    from scenarios.spec import TrialSpec
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -229,6 +222,8 @@ def point_spec(key: TrialKey, variant: Variant, map_file: str | None = None,
     packaged map). A baseline result (``baseline`` set) is judged beside the Table I PSM of the
     variant's sensor, whose error window decides the scored frames; ``calibrated``: the
     calibration entry (``calibration.json``'s ``detectors[name]``) it is scored at."""
+    from scenarios.spec import MapRef, calibration_thresholds
+
     judged_by = variant if baseline is None else Variant(sensor=variant.sensor)
     overrides: dict = {"key": key, "psm.map": MapRef(map_file if baseline is None else None)}
     if baseline is not None:
@@ -262,6 +257,9 @@ def record_task(task: RecordTask) -> int:
     """Run a :class:`RecordTask` (module level: picklable); returns recordings written. A pair is
     simulated once: the perturbed trial's twin is the clean trial
     (``scenarios.spec.simulate_pair_spec``), bit-identical to simulating each."""
+    from scenarios.spec import TrialSpec, record_spec, simulate_pair_spec, simulate_spec
+    from sim.recording import write_recording
+
     specs = [(path, TrialSpec.from_json(text)) for path, text in task.outputs]
     first = specs[0][1]
     if any((s.simulation, s.sensor.site, dataclasses.replace(s.key, perturb=True))
@@ -316,6 +314,9 @@ def score_task(task: ScoreTask) -> list[tuple[str, list[dict], Evidence]]:
 
     Baselines are scored on the frames the Table I PSM scores on the same recording (as in the
     benchmark): those after its error window has filled."""
+    from scenarios.spec import TrialSpec, build_spec_psm, spec_detectors
+    from sim.recording import read_recording
+
     rec = read_recording(task.recording)
     frame, meta = rec.frame, rec.metadata
     at_stumbles, windows = None, None

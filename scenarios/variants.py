@@ -43,10 +43,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from psm.config import PSMParams
-from psm.orientation import FILTERS, OrientationConfig
+from psm.config import FILTERS, OrientationConfig, PSMParams
 from sim.bno055 import PRESET_NAMES, SensorConfig, config_to_dict, preset
-from sim.sensor_stream import link_rate_hz
 
 if TYPE_CHECKING:
     from scenarios.spec import TrialSpec
@@ -109,6 +107,8 @@ class SensorVariant:
     def nominal_rate_hz(self) -> float:
         """Hz, the rate the PSM is told: the device rate for a streaming link, the polling
         rate for a polled one (1 / mean polling interval when it varies: 12 Hz for 10-15 Hz)."""
+        from sim.sensor_stream import link_rate_hz
+
         return link_rate_hz(self.config())
 
     def label(self) -> str:

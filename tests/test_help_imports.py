@@ -5,8 +5,8 @@ a fresh subprocess, which then reports which of numba, MuJoCo, Matplotlib and Sc
 A module-presence check, not a timing test: those four are what made ``--help`` take 1.4-2.2 s
 (numba alone about 0.4 s to import, SciPy's signal package about 0.6 s; ``docs/performance.md``).
 
-The commands marked xfail still import them at module level, through the chain named in the
-mark (strict: the mark must go when the chain is cut).
+A command that must import one of them before parsing goes into ``STILL_HEAVY`` with the chain
+that does (a strict xfail: the mark must go when the chain is cut); none does today.
 """
 
 from __future__ import annotations
@@ -38,10 +38,7 @@ heavy = sorted({m.split(".")[0] for m in sys.modules} & set(HEAVY))
 print(json.dumps({"code": code, "help": out.getvalue(), "heavy": heavy}))
 """
 
-STILL_HEAVY = {
-    "sweep": "scenarios.variants -> psm.orientation (numba) and sim.sensor_stream; the parser "
-             "and Variant defaults use their constants",
-}
+STILL_HEAVY: dict[str, str] = {}
 
 
 def _commands() -> list:
