@@ -170,9 +170,11 @@ def process_memory_mb(_: object = None) -> dict[str, float]:
 
 
 def imports_memory(_: object = None) -> dict:
-    """In a worker: :func:`process_memory_mb` after importing what a benchmark task needs
-    (nothing run), its pid and where the package was imported from."""
+    """In a worker: :func:`process_memory_mb` after importing what a benchmark task needs (the
+    trial spec and with it the simulation, the sensor, the PSM and the scoring; nothing run), its
+    pid and where the package was imported from."""
     import scenarios.benchmark
+    import scenarios.spec  # (imported for its memory)
 
     return {**process_memory_mb(), "pid": os.getpid(), "module": scenarios.benchmark.__file__}
 
@@ -437,26 +439,27 @@ class Measurements:
 
     @cached_property
     def worker_memory(self) -> tuple[dict, dict]:
-        """(:func:`imports_memory` of a fresh spawned worker, :func:`pair_memory` of a spawned
-        worker after two trial pairs)."""
+        """(:func:`imports_memory` of a freshly spawned worker process, :func:`pair_memory` of
+        that process after two trial pairs), as ``scenarios.executors`` starts its workers."""
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
         from scenarios.benchmark import BenchmarkConfig, BenchTask
-        from scenarios.executors import ExecutorConfig, run_tasks
 
         config = BenchmarkConfig(trials=1)
         keys = config.keys()
         tasks = [BenchTask(c, p, config.sensor) for c, p in zip(keys[:4:2], keys[1:4:2],
                                                                  strict=True)]
-        two = ExecutorConfig(workers=2)
-        fresh = [m for m in run_tasks(imports_memory, [None, None], executor=two)
-                 if m["pid"] != os.getpid()]
-        worked = [m for m in run_tasks(pair_memory, tasks, executor=two)
-                  if m["pid"] != os.getpid()]
+        with ProcessPoolExecutor(max_workers=1,
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+            fresh = pool.submit(imports_memory).result()
+            worked = [pool.submit(pair_memory, t).result() for t in tasks][-1]
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        for m in (*fresh, *worked):
+        for m in (fresh, worked):
             if not str(m["module"]).startswith(here):
                 raise RuntimeError(f"a worker imported the package from {m['module']}, not "
                                    f"{here}: its figures would be of that code")
-        return fresh[0], worked[-1]
+        return fresh, worked
 
     @property
     def control_interval_s(self) -> float:
@@ -730,7 +733,10 @@ def _main(argv: list[str] | None = None) -> int:
         measured.warm_up()
         for line in plan:
             stage(line.__name__)
-            lines.append(line(measured))
+            try:
+                lines.append(line(measured))
+            except Exception as exc:  # one failed measurement must not lose the others
+                lines.append(Line(line.__name__, "failed", "", f"{type(exc).__name__}: {exc}"))
     print(format_lines(lines))
     return 0
 
