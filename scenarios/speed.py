@@ -252,6 +252,38 @@ def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRa
     return out
 
 
+def benchmark_child(trials: int, mode: str) -> None:
+    """In a fresh process: time ``scenarios.benchmark.run_benchmark`` of every participant and
+    speed, ``trials`` each, with ``mode`` ``"1"`` or ``"2"`` workers or ``"dask"`` (a
+    ``LocalCluster`` of 2 single-threaded worker processes, started before the timing); print
+    one JSON line (``seconds``; for Dask also ``cluster_start`` and ``dask_memory``)."""
+    import json
+
+    from scenarios.benchmark import BenchmarkConfig, run_benchmark
+    from scenarios.executors import ExecutorConfig
+
+    config = BenchmarkConfig(trials=trials)
+    report: dict = {}
+    if mode == "dask":
+        from distributed import Client, LocalCluster
+
+        t0 = time.perf_counter()
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            report["cluster_start"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            run_benchmark(config, ExecutorConfig(scheduler=cluster.scheduler_address),
+                          progress=False)
+            report["seconds"] = time.perf_counter() - t0
+            with Client(cluster.scheduler_address) as client:
+                report["dask_memory"] = list(client.run(process_memory_mb).values())
+    else:
+        t0 = time.perf_counter()
+        run_benchmark(config, ExecutorConfig(workers=int(mode)), progress=False)
+        report["seconds"] = time.perf_counter() - t0
+    print(json.dumps(report))
+
+
 # ----- what several lines share, measured once -----
 
 class Measurements:
@@ -398,43 +430,33 @@ class Measurements:
     @cached_property
     def many_trials_s(self) -> dict[str, list[float]]:
         """s of wall clock of ``scenarios.benchmark.run_benchmark`` over every participant and
-        speed, ``many_trials`` trials each (clean and perturbed), per executor: ``"1"`` worker,
-        ``"2"`` (this process and one spawned, ``scenarios.executors``) and ``"dask"`` (a
-        ``LocalCluster`` of 2 single-threaded worker processes, if dask.distributed is installed),
-        ``rounds`` rounds in alternating order (1, 2, dask, then dask, 2, 1, ...) so that the
-        ratios are taken in the same minutes; ``"load"``: the load average before each run;
-        ``"cluster_start"``: s to start the cluster; ``"dask_memory"``: each Dask worker's
-        :func:`process_memory_mb` after the runs."""
-        from scenarios.benchmark import BenchmarkConfig, run_benchmark
-        from scenarios.executors import ExecutorConfig
+        speed, ``many_trials`` trials each (clean and perturbed), each run in a fresh process
+        (:func:`benchmark_child`, as a user's command runs it; a cluster or the report's own
+        state in this process would take its share of the calling process's core), per
+        executor: ``"1"`` worker, ``"2"`` (the process and one spawned, ``scenarios.executors``)
+        and ``"dask"`` (a ``LocalCluster`` of 2 single-threaded worker processes, started before
+        the timing, if dask.distributed is installed); ``rounds`` rounds in alternating order (1,
+        2, dask, then dask, 2, 1, ...) so that the ratios are taken in the same minutes;
+        ``"load"``: the load average before each run; ``"cluster_start"``: s to start the
+        cluster; ``"dask_memory"``: each Dask worker's :func:`process_memory_mb` after its run."""
+        import importlib.util
+        import json
 
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:  # the [cluster] extra is not installed
-            Client = LocalCluster = None
-        config = BenchmarkConfig(trials=self.many_trials)
-        out: dict = {"1": [], "2": [], "dask": [], "load": [], "dask_memory": []}
-        t0 = time.perf_counter()
-        cluster = None if LocalCluster is None else LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-        out["cluster_start"] = time.perf_counter() - t0
-        try:
-            executors = {"1": ExecutorConfig(workers=1), "2": ExecutorConfig(workers=2)}
-            if cluster is not None:
-                executors["dask"] = ExecutorConfig(scheduler=cluster.scheduler_address)
-            for r in range(self.rounds):
-                for name in list(executors)[:: 1 if r % 2 == 0 else -1]:
-                    out["load"].append(os.getloadavg()[0])
-                    t0 = time.perf_counter()
-                    run_benchmark(config, executors[name], progress=False)
-                    out[name].append(time.perf_counter() - t0)
-            if cluster is not None:
-                with Client(cluster.scheduler_address) as client:
-                    out["dask_memory"] = list(client.run(process_memory_mb).values())
-        finally:
-            if cluster is not None:
-                cluster.close()
-        out["trials"] = len(config.keys())
+        modes = ["1", "2"] + (["dask"] if importlib.util.find_spec("distributed") else [])
+        out: dict = {"1": [], "2": [], "dask": [], "load": [], "dask_memory": [],
+                     "cluster_start": 0.0}
+        for r in range(self.rounds):
+            for mode in modes[:: 1 if r % 2 == 0 else -1]:
+                out["load"].append(os.getloadavg()[0])
+                code = ("import sys; from scenarios.speed import benchmark_child; "
+                        "benchmark_child(int(sys.argv[1]), sys.argv[2])")
+                done = subprocess.run([sys.executable, "-c", code, str(self.many_trials), mode],
+                                      check=True, capture_output=True, text=True)
+                child = json.loads(done.stdout.strip().splitlines()[-1])
+                out[mode].append(child["seconds"])
+                out["cluster_start"] = child.get("cluster_start", out["cluster_start"])
+                out["dask_memory"] = child.get("dask_memory", out["dask_memory"])
+        out["trials"] = 2 * len(PARTICIPANT_CHOICES) * len(SPEED_CHOICES) * self.many_trials
         return out
 
     @cached_property
