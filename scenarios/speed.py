@@ -442,6 +442,8 @@ class Measurements:
         import importlib.util
         import json
 
+        from scenarios.benchmark import BenchmarkConfig
+
         modes = ["1", "2"] + (["dask"] if importlib.util.find_spec("distributed") else [])
         out: dict = {"1": [], "2": [], "dask": [], "load": [], "dask_memory": [],
                      "cluster_start": 0.0}
@@ -456,7 +458,7 @@ class Measurements:
                 out[mode].append(child["seconds"])
                 out["cluster_start"] = child.get("cluster_start", out["cluster_start"])
                 out["dask_memory"] = child.get("dask_memory", out["dask_memory"])
-        out["trials"] = 2 * len(PARTICIPANT_CHOICES) * len(SPEED_CHOICES) * self.many_trials
+        out["trials"] = len(BenchmarkConfig(trials=self.many_trials).keys())
         return out
 
     @cached_property
