@@ -47,6 +47,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -56,12 +57,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from psm.compile_ahead import BackgroundCompile
     from scenarios.spec import TrialSpec
 
 COMMAND = "scenarios.run"
-COMPUTE_STAGES: tuple[str, ...] = ("simulate", "record", "psm", "score")
-"""What the progress bar names while the trial is computed."""
-WRITE_STAGES: tuple[str, ...] = ("data", "figures", "keyframes", "video")
+STAGES: tuple[str, ...] = ("simulate", "record", "trial outputs", "keyframes", "psm", "score",
+                           "psm outputs", "video")
+"""What the progress bar names, in order (``video`` only with ``--video``)."""
 _log = logging.getLogger("scenarios.run")  # not __name__: "__main__" under -m
 VIDEO_FPS = 25.0
 FRAME_WIDTH, FRAME_HEIGHT = 480, 360
@@ -251,7 +253,8 @@ def _title(key) -> str:
             f"{'perturbed' if key.perturb else 'clean'}")
 
 
-def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
+def run(opts: RunOptions, parser: argparse.ArgumentParser,
+        ahead: BackgroundCompile | None = None) -> int:
     """The pipeline for validated options; returns the exit code."""
     from psm.default_map import load_default_map
     from psm.probability_map import MapFileError, load_map
@@ -264,7 +267,7 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
 
     t_start = time.perf_counter()
     with output_folder(opts.out, command=COMMAND, overwrite=opts.overwrite) as tmp:
-        tmp_video = _run_in(tmp, opts, parser, pmap)
+        tmp_video = _run_in(tmp, opts, parser, pmap, ahead)
     if tmp_video is not None:
         os.replace(tmp_video, opts.video)
     print()
@@ -276,9 +279,16 @@ def run(opts: RunOptions, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
-def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) -> Path | None:
-    """Run the trial (``scenarios.spec.run_trial``), print, and build the output in ``tmp``;
-    returns the finished temporary video (renamed into place after the folder) or None."""
+def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap,
+            ahead: BackgroundCompile | None = None) -> Path | None:
+    """Run the trial (the stages of ``scenarios.spec.run_trial``), print, and build the output
+    in ``tmp``; returns the finished temporary video (renamed into place after the folder) or
+    None.
+
+    The outputs that need no PSM (the recording, the spec, the trunk and sensor figures, the
+    keyframes) are written between the recording and the PSM: on a first run the PSM kernel is
+    meanwhile compiled in another process (``ahead``, ``psm.compile_ahead``), which is waited
+    for just before the PSM runs."""
     import pyarrow.parquet as pq
 
     from psm.cli_common import stage_progress
@@ -287,7 +297,7 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
     from scenarios.evaluation import trial_threshold_free
     from scenarios.keyframes import write_keyframes, write_video
     from scenarios.schema import psm_output_table
-    from scenarios.spec import PSM_DETECTOR, build_spec_psm, run_trial
+    from scenarios.spec import PSM_DETECTOR, build_spec_psm, judge, record_spec, simulate_spec
     from scenarios.trial_figures import (
         plot_psm_errors,
         plot_psm_tracking,
@@ -312,36 +322,78 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
     except MapFileError as exc:
         parser.error(f"argument --map: {exc}")
     params, rate_hz = psm.params, psm.rate_hz
-    with stage_progress(COMPUTE_STAGES, enabled=opts.progress, desc=key.name()) as stage:
-        result = run_trial(spec, stage=stage)
-    trial, recording, psm_frame = result.trial, result.recording, result.psm_frame
-    frame, meta, scored = recording.frame, recording.metadata, result.scored
-    flags = result.detectors[0].flags()
-    scores = {s.detector: s for s in result.scores}
-    psm_score = scores.pop(PSM_DETECTOR)
-    baselines = {name: s.summary() for name, s in scores.items()}
-    threshold_free = trial_threshold_free(frame, meta, result.detectors, scored)
-    stats = segment_stats(frame, trial.segments, flags, scored)
-    summary = {**psm_score.summary(),
-               "key": key.to_dict(),
-               "duration_s": trial.duration_s,
-               "frames": len(frame),
-               "scored_frames": int(scored.sum()),
-               "perturbations": [p.to_dict() for p in trial.perturbations],
-               "segments": stats,
-               "baselines": baselines,
-               "threshold_free": threshold_free,
-               "mujoco_warnings": trial.warnings}
-    run_info = {"command": COMMAND,
-                "package_version": package_version(),
-                "provenance": provenance(),
-                "spec_sha256": spec.sha256(),
-                "participant": trial.participant.to_dict(),
-                "model_hash": trial.model_hash,
-                "map": _map_provenance(pmap, opts.map_path),
-                "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
-                           "video_fps": VIDEO_FPS,
-                           "video": str(opts.video) if opts.video else None}}
+    title = _title(key)
+    tmp_video = None
+    stages = STAGES if opts.video is not None else STAGES[:-1]
+    try:
+        with stage_progress(stages, enabled=opts.progress, desc=key.name()) as stage:
+            stage("simulate")
+            trial = simulate_spec(spec)
+            stage("record")
+            recording = record_spec(spec, trial)
+            frame, meta = recording.frame, recording.metadata
+            run_info = {"command": COMMAND,
+                        "package_version": package_version(),
+                        "provenance": provenance(),
+                        "spec_sha256": spec.sha256(),
+                        "participant": trial.participant.to_dict(),
+                        "model_hash": trial.model_hash,
+                        "map": _map_provenance(pmap, opts.map_path),
+                        "render": {"width_px": FRAME_WIDTH, "height_px": FRAME_HEIGHT,
+                                   "video_fps": VIDEO_FPS,
+                                   "video": str(opts.video) if opts.video else None}}
+            segs = [(s.name, s.start_s, s.end_s) for s in trial.segments]
+            perts = meta["perturbations"]
+            stage("trial outputs")
+            write_recording(tmp / "recording.parquet", dataclasses.replace(
+                recording, metadata={**meta, "provenance": run_info["provenance"]}))
+            (tmp / "config.json").write_text(spec.to_json(), encoding="utf-8")
+            _write_json(tmp / "run.json", run_info)
+            plot_trunk(frame, segs, perts, tmp / "trunk.png", title=title)
+            plot_measured_vs_true(frame, tmp / "sensor.png",
+                                  title=f"{title}: measured ({spec.sensor.preset}) vs true")
+            stage("keyframes")
+            model = build_model(trial.participant)
+            write_keyframes(trial, model, tmp / "keyframes.png", width=FRAME_WIDTH,
+                            height=FRAME_HEIGHT)
+            stage("psm")
+            if ahead is not None:
+                ahead.before_first_call(psm)
+            psm_frame, detectors, scored, scores_list = judge(spec, recording, stage)
+            flags = detectors[0].flags()
+            scores = {s.detector: s for s in scores_list}
+            psm_score = scores.pop(PSM_DETECTOR)
+            baselines = {name: s.summary() for name, s in scores.items()}
+            threshold_free = trial_threshold_free(frame, meta, detectors, scored)
+            stats = segment_stats(frame, trial.segments, flags, scored)
+            summary = {**psm_score.summary(),
+                       "key": key.to_dict(),
+                       "duration_s": trial.duration_s,
+                       "frames": len(frame),
+                       "scored_frames": int(scored.sum()),
+                       "perturbations": [p.to_dict() for p in trial.perturbations],
+                       "segments": stats,
+                       "baselines": baselines,
+                       "threshold_free": threshold_free,
+                       "mujoco_warnings": trial.warnings}
+            stage("psm outputs")
+            pq.write_table(psm_output_table(psm_frame, {"psm_output": {
+                "spec": spec.to_dict(), "run": run_info}}), tmp / "psm.parquet")
+            _write_json(tmp / "summary.json", summary)
+            plot_psm_tracking(psm_frame, segs, perts, tmp / "psm_tracking.png", title=title)
+            plot_psm_errors(psm_frame, params, rate_hz, perts, tmp / "psm_errors.png",
+                            title=title)
+            plot_safety_levels(frame, psm_frame, segs, perts, tmp / "safety_levels.png",
+                               title=title)
+            if opts.video is not None:
+                stage("video")
+                tmp_video = opts.video.with_name(f".tmp-run-{opts.video.name}")
+                write_video(trial, model, psm_frame, tmp_video, fps=VIDEO_FPS, width=FRAME_WIDTH,
+                            height=FRAME_HEIGHT)
+    except BaseException:
+        if tmp_video is not None:
+            tmp_video.unlink(missing_ok=True)
+        raise
 
     print()
     print(format_segment_table(stats))
@@ -356,43 +408,6 @@ def _run_in(tmp: Path, opts: RunOptions, parser: argparse.ArgumentParser, pmap) 
         print(f"detected {summary['detected_events']} of {len(trial.perturbations)} stumble(s); "
               "median latency "
               + ("-" if summary["latency_s"] is None else f"{summary['latency_s']:.2f} s"))
-    segs = [(s.name, s.start_s, s.end_s) for s in trial.segments]
-    perts = meta["perturbations"]
-    title = _title(key)
-    tmp_video = None
-    try:
-        stages = WRITE_STAGES if opts.video is not None else WRITE_STAGES[:-1]
-        with stage_progress(stages, enabled=opts.progress, desc="writing") as stage:
-            stage("data")
-            recording.metadata["provenance"] = run_info["provenance"]
-            write_recording(tmp / "recording.parquet", recording)
-            pq.write_table(psm_output_table(psm_frame, {"psm_output": {
-                "spec": spec.to_dict(), "run": run_info}}), tmp / "psm.parquet")
-            _write_json(tmp / "summary.json", summary)
-            (tmp / "config.json").write_text(spec.to_json(), encoding="utf-8")
-            _write_json(tmp / "run.json", run_info)
-            stage("figures")
-            plot_trunk(frame, segs, perts, tmp / "trunk.png", title=title)
-            plot_measured_vs_true(frame, tmp / "sensor.png",
-                                  title=f"{title}: measured ({spec.sensor.preset}) vs true")
-            plot_psm_tracking(psm_frame, segs, perts, tmp / "psm_tracking.png", title=title)
-            plot_psm_errors(psm_frame, params, rate_hz, perts, tmp / "psm_errors.png",
-                            title=title)
-            plot_safety_levels(frame, psm_frame, segs, perts, tmp / "safety_levels.png",
-                               title=title)
-            stage("keyframes")
-            model = build_model(trial.participant)
-            write_keyframes(trial, model, tmp / "keyframes.png", width=FRAME_WIDTH,
-                            height=FRAME_HEIGHT)
-            if opts.video is not None:
-                stage("video")
-                tmp_video = opts.video.with_name(f".tmp-run-{opts.video.name}")
-                write_video(trial, model, psm_frame, tmp_video, fps=VIDEO_FPS, width=FRAME_WIDTH,
-                            height=FRAME_HEIGHT)
-    except BaseException:
-        if tmp_video is not None:
-            tmp_video.unlink(missing_ok=True)
-        raise
     return tmp_video
 
 
@@ -410,10 +425,16 @@ def _format_threshold_free(doc: dict) -> str:
 
 
 def _main(argv: list[str] | None = None) -> int:
+    from psm import compile_ahead
+
     parser = build_parser()
     args = parser.parse_args(argv)
-    opts = resolve_options(parser, args)
-    return run(opts, parser)
+    ahead = compile_ahead.start()  # compiles the PSM kernel while we simulate (cold start)
+    try:
+        opts = resolve_options(parser, args)
+        return run(opts, parser, ahead)
+    finally:
+        ahead.cancel()
 
 
 def main(argv: list[str] | None = None) -> int:

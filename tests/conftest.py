@@ -7,6 +7,10 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# scenarios.run compiles the PSM kernel ahead in a child process (psm.compile_ahead); the suite's
+# cache is warm after the first test, so each child would only import and exit. Off here;
+# tests/test_compile_ahead.py turns it on where it tests it.
+os.environ.setdefault("PSM_TESTBED_NO_COMPILE_AHEAD", "1")
 
 # Property-based tests (hypothesis): a bounded example count in the normal suite, a long run on
 # request: PSM_TESTBED_HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py
