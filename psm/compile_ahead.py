@@ -10,9 +10,10 @@ command with other work before its first PSM call (simulating, recording, drawin
     ...                                # simulate, record, draw, on this process's core
     ahead.wait()                       # before the first PSM call; it then loads from the cache
 
-The child (``python -m psm.compile_ahead``) builds the default :class:`psm.model.PSM`, checks
-whether numba's cache already holds the kernel for its argument types (then it exits at once),
-and else runs the kernel on one sample, which compiles it into the cache. Nothing depends on
+The child (``python -m psm.compile_ahead``) imports numba and the kernel's modules only (no
+pandas, SciPy or MuJoCo: 0.3 s) and compiles the kernel for the default set-up's argument types
+(:func:`default_argument_types`); numba loads it from its cache instead if it is already there,
+so on a warm install the child exits within a second. Nothing depends on
 the child: if it fails, is slow or is cancelled, the parent compiles the kernel itself on its
 first call, as it would without it. A parent whose own set-up compiles other code (another
 integrator, error metric, Euler sequence, ...: other argument types, see
@@ -62,29 +63,30 @@ def kernel_argument_types(psm: PSM) -> tuple:
     return tuple(typeof(a) for a in _one_sample_arguments(psm))
 
 
-def kernel_is_cached(psm: PSM) -> bool:
-    """Whether numba's on-disk cache holds ``psm_run_kernel`` compiled for ``psm``'s set-up
-    (its index lists the argument types for these sources, this numba and this CPU).
+def default_argument_types() -> tuple:
+    """:func:`kernel_argument_types` of the default set-up (``PSM(rate_hz=...)``: Table I and
+    the default options, which select no optional code: every selector ``None``), built from
+    numba's types without a PSM, so the child imports only numba and the kernel's modules
+    (``tests/test_compile_ahead.py`` checks that the two agree)."""
+    from numba import types
 
-    Reads numba's cache index through its ``Dispatcher._cache`` (numba's own key and index
-    file; not a public interface): on any change there this says False, and the child compiles
-    as a first call would (its cost, not a wrong result)."""
+    from psm.kernel import CodeSelectors
+
+    def array(ndim: int, dtype=types.float64):
+        return types.Array(dtype, ndim, "C")
+
+    return (array(2), array(2), array(2), array(1), array(1, types.int64),  # per sample
+            array(1), array(2), array(2), array(3), array(1),  # params, map, low-pass, DFT
+            array(1), array(2),  # state, output
+            *(types.none for _ in CodeSelectors._fields))
+
+
+def compile_kernel(argument_types: tuple) -> None:
+    """Compile ``psm_run_kernel`` (and ``psm_step_kernel`` under it) for ``argument_types``
+    into numba's cache, or load it from there if it is already in it."""
     from psm.kernel import psm_run_kernel
 
-    try:
-        cache = psm_run_kernel._cache
-        key = cache._index_key(kernel_argument_types(psm), psm_run_kernel.targetctx.codegen())
-        return key in cache._cache_file._load_index()
-    except Exception:  # any numba-internal change: treat as not cached
-        return False
-
-
-def compile_kernel(psm: PSM) -> None:
-    """Compile (or load from the cache) ``psm_run_kernel`` for ``psm``'s set-up by running it on
-    one first sample."""
-    from psm.kernel import psm_run_kernel
-
-    psm_run_kernel(*_one_sample_arguments(psm))
+    psm_run_kernel.compile(argument_types)
 
 
 class BackgroundCompile:
@@ -115,9 +117,7 @@ class BackgroundCompile:
 
     def serves(self, psm: PSM) -> bool:
         """Whether the child compiles the kernel ``psm`` runs (the default set-up's types)."""
-        from psm.model import PSM
-
-        return kernel_argument_types(psm) == kernel_argument_types(PSM(rate_hz=psm.rate_hz))
+        return kernel_argument_types(psm) == default_argument_types()
 
     def before_first_call(self, psm: PSM) -> None:
         """What a command calls with its PSM before running it: wait for the child if it
@@ -133,8 +133,8 @@ class BackgroundCompile:
 def start() -> BackgroundCompile:
     """Start the child process (``python -m psm.compile_ahead``) that compiles the default
     set-up's kernel into numba's cache, unless ``PSM_TESTBED_NO_COMPILE_AHEAD`` is set (to any
-    value) or this process has a single core; returns its handle. It imports and checks the
-    cache itself, so starting it costs this process only the spawn (a few ms)."""
+    value) or this process has a single core; returns its handle. The child imports and looks
+    in the cache itself, so starting it costs this process only the spawn (a few ms)."""
     if os.environ.get("PSM_TESTBED_NO_COMPILE_AHEAD") is not None or _cores() < 2:
         return BackgroundCompile(None)
     env = dict(os.environ)
@@ -160,11 +160,7 @@ def _cores() -> int:
 
 def main() -> int:
     """The child: compile the default set-up's kernel unless the cache already holds it."""
-    from psm.model import PSM
-
-    psm = PSM(rate_hz=100.0)
-    if not kernel_is_cached(psm):
-        compile_kernel(psm)
+    compile_kernel(default_argument_types())
     return 0
 
 

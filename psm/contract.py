@@ -33,11 +33,14 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .errors import RecordingError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # ----- constants -----
 
@@ -237,12 +240,13 @@ def validate_columns(frame: pd.DataFrame) -> list[str]:
     if missing:
         raise RecordingError(f"recording lacks column(s) {missing}; required: {list(REQUIRED)}"
                              f" (+ optional {list(MAG)})")
+    from pandas.api.types import is_bool_dtype, is_numeric_dtype
+
     present_mag = [c for c in MAG if c in frame.columns]
     if present_mag and len(present_mag) != 3:
         raise RecordingError(f"recording has {present_mag} but needs all of {list(MAG)} or none")
     for col in (*REQUIRED, *present_mag):
-        if not (pd.api.types.is_numeric_dtype(frame[col])
-                and not pd.api.types.is_bool_dtype(frame[col])):
+        if not (is_numeric_dtype(frame[col]) and not is_bool_dtype(frame[col])):
             raise RecordingError(f"column {col!r} is not numeric (dtype {frame[col].dtype})")
     _check_finite(frame, (*REQUIRED, *present_mag))
     t = frame["t"].to_numpy(dtype=float)

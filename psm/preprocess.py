@@ -24,7 +24,6 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy import signal
 
 from .config import PSMParams
 
@@ -37,11 +36,15 @@ def design_lowpass(params: PSMParams, rate_hz: float) -> np.ndarray:
         raise ValueError(f"PSMParams.f_c gives a cut-off of {cutoff:g} Hz, which must be in "
                          f"(0, {nyquist:g}) Hz at {rate_hz:g} Hz sampling (filter_cutoff="
                          f"{params.filter_cutoff!r})")
+    from scipy import signal  # here, not at import: psm.kernel is imported without SciPy
+
     return signal.butter(params.n_f, cutoff, btype="low", output="sos", fs=rate_hz)
 
 
 def lowpass_initial_state(sos: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """Steady-state filter state (n_sections, 2, 3) for a constant input ``x0`` (3,)."""
+    from scipy import signal
+
     zi = signal.sosfilt_zi(sos)  # (n_sections, 2) for a unit step
     return np.ascontiguousarray(zi[:, :, None] * np.asarray(x0, dtype=float)[None, None, :])
 
@@ -72,6 +75,8 @@ def lowpass_zero_phase(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Zero-phase (forward-backward) filter of (N, 3) along time; batch only (needs the future)."""
     n = x.shape[0]
     padlen = min(3 * (2 * sos.shape[0] + 1), n - 1)
+    from scipy import signal
+
     return signal.sosfiltfilt(sos, x, axis=0, padlen=max(padlen, 0))
 
 

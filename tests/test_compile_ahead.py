@@ -33,6 +33,7 @@ def test_argument_types_are_those_psm_run_compiles():
 
 def test_the_types_tell_set_ups_apart_and_not_values():
     default = compile_ahead.kernel_argument_types(PSM(rate_hz=100.0))
+    assert compile_ahead.default_argument_types() == default  # what the child compiles
     assert compile_ahead.kernel_argument_types(PSM(rate_hz=12.5)) == default
     assert compile_ahead.kernel_argument_types(
         PSM(rate_hz=100.0, params=PSMParams(horizon=3))) == default
@@ -67,12 +68,10 @@ from psm.model import PSM
 from psm.kernel import psm_run_kernel
 from psm.synthetic_recordings import sway_recording
 psm = PSM(rate_hz=100.0)
-before = compile_ahead.kernel_is_cached(psm)
 ahead.before_first_call(psm)
-after = compile_ahead.kernel_is_cached(psm)
 out = psm.run(sway_recording(seconds=1.0, rate_hz=100.0))
 stats = psm_run_kernel.stats
-json.dump({"before": before, "after": after, "hits": sum(stats.cache_hits.values()),
+json.dump({"hits": sum(stats.cache_hits.values()),
            "misses": sum(stats.cache_misses.values()),
            "E_theta": out["E_theta"].tolist()}, sys.stdout)
 """
@@ -85,7 +84,6 @@ def test_first_run_loads_what_the_child_compiled(tmp_path):
     done = subprocess.run([sys.executable, "-c", _FIRST_RUN], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=300, check=True)
     got = json.loads(done.stdout)
-    assert (got["before"], got["after"]) == (False, True)
     assert (got["hits"], got["misses"]) == (1, 0)  # the parent compiled nothing itself
     here = PSM(rate_hz=100.0).run(sway_recording(seconds=1.0, rate_hz=100.0))
     assert np.array_equal(np.array(got["E_theta"]), here["E_theta"].to_numpy())
