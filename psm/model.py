@@ -40,7 +40,6 @@ from .kernel import (
     code_selectors,
     kernel_params,
     psm_run_kernel,
-    psm_step_kernel,
     state_size,
 )
 from .levels import LEVELS, dft_basis
@@ -55,6 +54,7 @@ from .pendulum import PendulumModel
 from .preprocess import design_lowpass, lowpass_zero_phase
 from .probability_map import ProbabilityMap
 from .reduced import THETA_G_CODES, angular_speed, theta_g
+from .stream_kernel import psm_stream_kernel, stream_setup
 
 __all__ = ["COLUMNS", "N_OUT", "PSM", "Estimate", "Sample", "estimates_frame", "output_frame",
            "reduced_variables"]
@@ -149,6 +149,7 @@ def _numerical_failure_as_error(t: float | None):
 
 
 _FLOAT64 = np.dtype(np.float64)
+_STRIDES3 = (8,)  # a contiguous (3,) float64 array
 
 
 def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]]:
@@ -156,14 +157,68 @@ def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]
     :class:`OptionError` (``psm.errors.vector3``) if it is not three finite numbers.
 
     A (3,) float64 array is used as it is if contiguous (else copied, as ``vector3`` does) and
-    checked on its values as Python floats, which is what makes :meth:`PSM.step` cheap; anything
-    else goes through ``vector3``."""
+    checked on its values as Python floats; anything else goes through ``vector3``."""
     if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == (3,):
         xs = value.tolist()
         if math.isfinite(xs[0] + xs[1] + xs[2]):  # else NaN/inf, or an overflowing sum
             return (value if value.strides == (8,) else value.copy()), xs
     arr = vector3(value, f"{name} at t={t!r} s")
     return arr, arr.tolist()
+
+
+_ACC_LOW, _GYR_LOW = -ACC_ABS_MAX, -GYRO_RAD_MAX
+
+
+def _plain_sample(acc, gyr, mag) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """(acc, gyr, mag) as contiguous arrays (rows of a larger array copied, as
+    :func:`_checked_sample` does) if the sample passes :meth:`PSM.step`'s checks as it is: acc,
+    gyr (and mag, unless None) (3,) float64 arrays, acc and gyr within the physical ranges
+    (``ACC_ABS_MAX`` m/s², ``GYRO_RAD_MAX`` rad/s), mag finite; else None, and
+    :func:`_checked_sample` raises the error or converts what is acceptable.
+
+    The shape (3,) is checked by unpacking ``tolist()`` into three floats: any other shape fails
+    the unpacking or the comparisons (nested lists); a comparison with NaN is false."""
+    if not (type(acc) is np.ndarray and type(gyr) is np.ndarray and acc.dtype is _FLOAT64
+            and gyr.dtype is _FLOAT64):
+        return None
+    try:
+        a0, a1, a2 = acc.tolist()
+        g0, g1, g2 = gyr.tolist()
+        if not (_GYR_LOW <= g0 <= GYRO_RAD_MAX and _GYR_LOW <= g1 <= GYRO_RAD_MAX
+                and _GYR_LOW <= g2 <= GYRO_RAD_MAX and _ACC_LOW <= a0 <= ACC_ABS_MAX
+                and _ACC_LOW <= a1 <= ACC_ABS_MAX and _ACC_LOW <= a2 <= ACC_ABS_MAX):
+            return None
+        if mag is not None:
+            if not (type(mag) is np.ndarray and mag.dtype is _FLOAT64):
+                return None
+            m0, m1, m2 = mag.tolist()
+            if not -math.inf < m0 + m1 + m2 < math.inf:  # NaN, inf (or a sum that overflows)
+                return None
+            if mag.strides != _STRIDES3:
+                mag = mag.copy()
+    except (TypeError, ValueError):  # not three numbers at the top level
+        return None
+    if acc.strides != _STRIDES3:
+        acc = acc.copy()
+    if gyr.strides != _STRIDES3:
+        gyr = gyr.copy()
+    return acc, gyr, mag
+
+
+def _checked_sample(t: float, acc, gyr, mag) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """acc, gyr, mag of a sample at ``t`` s as contiguous float (3,) arrays (mag may be None),
+    or the sample's one-line error: acc, gyr, mag each three finite numbers
+    (:func:`_checked_vector`), then gyr and acc within the physical ranges."""
+    acc, (a0, a1, a2) = _checked_vector(acc, "Sample.acc", t)
+    gyr, (g0, g1, g2) = _checked_vector(gyr, "Sample.gyr", t)
+    if mag is not None:
+        mag, _ = _checked_vector(mag, "Sample.mag", t)
+    peak = max(abs(g0), abs(g1), abs(g2))
+    if peak > GYRO_RAD_MAX or max(abs(a0), abs(a1), abs(a2)) > ACC_ABS_MAX:
+        raise RecordingError(f"sample at t={t!r} s: |gyr| {peak:.1f} rad/s or |acc| beyond "
+                             f"{ACC_ABS_MAX:.0f} m/s², beyond any gyroscope in rad/s "
+                             "(deg/s?) or accelerometer in m/s²; convert to SI")
+    return acc, gyr, mag
 
 
 class PSM:
@@ -210,7 +265,12 @@ class PSM:
         self._basis, self._weight = dft_basis(p.spectral_window,
                                               with_dc=p.spectral_band == "with_dc")
         self._state_size = state_size(self._sos.shape[0], p.spectral_window)
-        self._out = np.empty(N_OUT)
+        self._stream_setup = stream_setup(self._params, self._pmap, self._lowpass, self._basis,
+                                          self._weight)
+        self._stream_selectors = tuple(self._selectors)
+        self._first_dt = 1.0 / self.rate_hz
+        self._max_interval_s = float(p.max_interval_s)
+        self._batch_only = p.filter_mode == "zero_phase"
         self.reset()
 
     # ----- state -----
@@ -220,17 +280,6 @@ class PSM:
         self._orientation = OrientationFilter(config=self.orientation_config,
                                               rate_hz=self.rate_hz)
 
-    def _interval(self, t: float) -> tuple[float, int]:
-        """(dt s, reset code) for a sample at time t; raises on non-increasing time."""
-        t_prev = self.state.t_prev
-        if t_prev is None:
-            return 1.0 / self.rate_hz, 1
-        dt = t - t_prev
-        if not dt > 0.0:
-            raise RecordingError(f"sample t={t!r} s is not after the previous t={t_prev!r} s "
-                             "(column t must be strictly increasing)")
-        return dt, (2 if dt > self.params.max_interval_s else 0)
-
     # ----- streaming -----
     def step(self, sample: Sample) -> Estimate:
         """Process one sample; returns its :class:`Estimate`.
@@ -238,36 +287,37 @@ class PSM:
         The checks of :meth:`run`'s recordings, per sample: t a finite number after the previous
         one, acc, gyr (and mag) three finite numbers each, within the physical ranges. A sample
         whose vectors already are (3,) float64 arrays takes a fast path through the same checks
-        (:func:`_checked_vector`).
+        (:func:`_plain_sample`); anything else is checked and converted by
+        :func:`_checked_sample`, with the same one-line errors.
         """
-        if self.params.filter_mode == "zero_phase":
+        if self._batch_only:
             raise ValueError("PSMParams.filter_mode='zero_phase' is batch-only: use PSM.run, or "
                              "filter_mode='causal' for streaming")
         t, acc, gyr, mag = sample
         if not (isinstance(t, float) and math.isfinite(t)):
             t = finite_number(t, "Sample.t")
         t = float(t)
-        acc, (a0, a1, a2) = _checked_vector(acc, "Sample.acc", t)
-        gyr, (g0, g1, g2) = _checked_vector(gyr, "Sample.gyr", t)
-        if mag is not None:
-            mag, _ = _checked_vector(mag, "Sample.mag", t)
-        peak = max(abs(g0), abs(g1), abs(g2))
-        if peak > GYRO_RAD_MAX or max(abs(a0), abs(a1), abs(a2)) > ACC_ABS_MAX:
-            raise RecordingError(f"sample at t={t!r} s: |gyr| {peak:.1f} rad/s or |acc| beyond "
-                                 f"{ACC_ABS_MAX:.0f} m/s², beyond any gyroscope in rad/s "
-                                 "(deg/s?) or accelerometer in m/s²; convert to SI")
-        dt, reset = self._interval(t)
-        q, rate = self._orientation.step(gyr, acc, mag, dt)
+        plain = _plain_sample(acc, gyr, mag)
+        acc, gyr, mag = plain if plain is not None else _checked_sample(t, acc, gyr, mag)
         st = self.state
-        out = self._out
+        t_prev = st.t_prev
+        if t_prev is None:
+            dt, reset = self._first_dt, 1
+        else:
+            dt = t - t_prev
+            if not dt > 0.0:
+                raise RecordingError(f"sample t={t!r} s is not after the previous t={t_prev!r} s "
+                                     "(column t must be strictly increasing)")
+            reset = 2 if dt > self._max_interval_s else 0
+        q, rate_minuend, bias = self._orientation.step_parts(gyr, acc, mag, dt)
+        out = np.empty(N_OUT)
         try:
-            psm_step_kernel(np.asarray(q, dtype=float), np.asarray(rate, dtype=float), acc, dt,
-                            reset, self._params, self._pmap, self._lowpass, self._basis,
-                            self._weight, st.vector, out, *self._selectors)
+            psm_stream_kernel(q, rate_minuend, bias, acc, dt, reset, self._stream_setup,
+                              st.vector, out, self._stream_selectors)
         except FloatingPointError as exc:
             raise _pendulum_error(t, exc) from None
         st.t_prev = t
-        return Estimate(t, out.copy())
+        return Estimate(t, out)
 
     # ----- batch -----
     def run(self, recording: pd.DataFrame, *, resume: bool = False) -> pd.DataFrame:

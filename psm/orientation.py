@@ -61,6 +61,8 @@ class OrientationFilter:
         self.config = config
         self.rate_hz = float(rate_hz)
         self._last_mag = [math.nan, math.nan, math.nan]  # µT, the last magnetometer value passed
+        self._use_mag = bool(config.use_magnetometer)
+        self._is_vqf = config.filter == "vqf"
         if config.filter == "vqf":
             from vqf import VQF
 
@@ -86,29 +88,39 @@ class OrientationFilter:
         Returns:
             quat: (4,) w, x, y, z (world from sensor, z up).  rate: (3,) rad/s bias-free rate.
         """
-        use_mag = self.config.use_magnetometer and mag is not None
-        if self.config.filter == "vqf":
+        quat, rate_minuend, bias = self.step_parts(gyr, acc, mag, dt)
+        return quat, rate_minuend - bias
+
+    def step_parts(self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None,
+                   dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` with the bias-free rate left as a subtraction: (quat (4,), r (3,) rad/s,
+        b (3,) rad/s), float64, with ``step``'s rate exactly ``r - b`` (VQF: the gyroscope
+        sample and VQF's bias estimate; imufusion: its rate and zeros, and x − 0.0 is x, bit
+        for bit). ``PSM.step`` subtracts inside its compiled call instead of in NumPy."""
+        use_mag = self._use_mag and mag is not None
+        if self._is_vqf:
             v = self._vqf
             # a held magnetometer value is not passed again (NaN compares unequal: passed);
             # compared as Python floats (exact, and cheaper than indexing the array)
-            values = mag.tolist() if use_mag else None
-            last = self._last_mag
-            if use_mag and not (values[0] == last[0] and values[1] == last[1]
-                                and values[2] == last[2]):
-                v.update(gyr, acc, mag)  # = updateGyr, updateAcc, updateMag
-                self._last_mag = values
-            else:
-                v.update(gyr, acc)  # = updateGyr, updateAcc
-            quat = v.getQuat9D() if use_mag else v.getQuat6D()
-            bias = v.getBiasEstimate()[0]
-            return quat, gyr - bias
+            if use_mag:
+                values = mag.tolist()
+                last = self._last_mag
+                if values[0] == last[0] and values[1] == last[1] and values[2] == last[2]:
+                    v.update(gyr, acc)  # = updateGyr, updateAcc
+                else:
+                    v.update(gyr, acc, mag)  # = updateGyr, updateAcc, updateMag
+                    self._last_mag = values
+                return v.getQuat9D(), gyr, v.getBiasEstimate()[0]
+            v.update(gyr, acc)
+            return v.getQuat6D(), gyr, v.getBiasEstimate()[0]
         gyr_deg = self._bias.update(gyr * _DEG)
         self._ahrs.set_sample_period(dt)
         if use_mag:
             self._ahrs.update(gyr_deg, acc / STANDARD_GRAVITY, mag)
         else:
             self._ahrs.update_no_magnetometer(gyr_deg, acc / STANDARD_GRAVITY)
-        return self._ahrs.get_quaternion(), gyr_deg / _DEG
+        quat = np.ascontiguousarray(self._ahrs.get_quaternion(), dtype=float)
+        return quat, np.ascontiguousarray(gyr_deg / _DEG, dtype=float), np.zeros(3)
 
     def batch(self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None,
               dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
