@@ -54,7 +54,7 @@ from .pendulum import PendulumModel
 from .preprocess import design_lowpass, lowpass_zero_phase
 from .probability_map import ProbabilityMap
 from .reduced import THETA_G_CODES, angular_speed, theta_g
-from .stream_kernel import psm_stream_kernel, stream_setup
+from .stream_kernel import copy_checked_sample, psm_stream_kernel, stream_setup
 
 __all__ = ["COLUMNS", "N_OUT", "PSM", "Estimate", "Sample", "estimates_frame", "output_frame",
            "reduced_variables"]
@@ -149,7 +149,6 @@ def _numerical_failure_as_error(t: float | None):
 
 
 _FLOAT64 = np.dtype(np.float64)
-_STRIDES3 = (8,)  # a contiguous (3,) float64 array
 
 
 def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]]:
@@ -166,43 +165,14 @@ def _checked_vector(value, name: str, t: float) -> tuple[np.ndarray, list[float]
     return arr, arr.tolist()
 
 
-_ACC_LOW, _GYR_LOW = -ACC_ABS_MAX, -GYRO_RAD_MAX
-
-
-def _plain_sample(acc, gyr, mag) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
-    """(acc, gyr, mag) as contiguous arrays (rows of a larger array copied, as
-    :func:`_checked_sample` does) if the sample passes :meth:`PSM.step`'s checks as it is: acc,
-    gyr (and mag, unless None) (3,) float64 arrays, acc and gyr within the physical ranges
-    (``ACC_ABS_MAX`` m/s², ``GYRO_RAD_MAX`` rad/s), mag finite; else None, and
-    :func:`_checked_sample` raises the error or converts what is acceptable.
-
-    The shape (3,) is checked by unpacking ``tolist()`` into three floats: any other shape fails
-    the unpacking or the comparisons (nested lists); a comparison with NaN is false."""
-    if not (type(acc) is np.ndarray and type(gyr) is np.ndarray and acc.dtype is _FLOAT64
-            and gyr.dtype is _FLOAT64):
-        return None
-    try:
-        a0, a1, a2 = acc.tolist()
-        g0, g1, g2 = gyr.tolist()
-        if not (_GYR_LOW <= g0 <= GYRO_RAD_MAX and _GYR_LOW <= g1 <= GYRO_RAD_MAX
-                and _GYR_LOW <= g2 <= GYRO_RAD_MAX and _ACC_LOW <= a0 <= ACC_ABS_MAX
-                and _ACC_LOW <= a1 <= ACC_ABS_MAX and _ACC_LOW <= a2 <= ACC_ABS_MAX):
-            return None
-        if mag is not None:
-            if not (type(mag) is np.ndarray and mag.dtype is _FLOAT64):
-                return None
-            m0, m1, m2 = mag.tolist()
-            if not -math.inf < m0 + m1 + m2 < math.inf:  # NaN, inf (or a sum that overflows)
-                return None
-            if mag.strides != _STRIDES3:
-                mag = mag.copy()
-    except (TypeError, ValueError):  # not three numbers at the top level
-        return None
-    if acc.strides != _STRIDES3:
-        acc = acc.copy()
-    if gyr.strides != _STRIDES3:
-        gyr = gyr.copy()
-    return acc, gyr, mag
+def _float_vectors(acc, gyr, mag) -> bool:
+    """True if acc, gyr (and mag, unless None) are 1-D float64 ndarrays (any strides), what
+    :func:`psm.stream_kernel.copy_checked_sample` is compiled for; their values and length are
+    not looked at."""
+    return (type(acc) is np.ndarray and type(gyr) is np.ndarray and acc.dtype is _FLOAT64
+            and gyr.dtype is _FLOAT64 and acc.ndim == 1 and gyr.ndim == 1
+            and (mag is None or (type(mag) is np.ndarray and mag.dtype is _FLOAT64
+                                 and mag.ndim == 1)))
 
 
 def _checked_sample(t: float, acc, gyr, mag) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -271,6 +241,11 @@ class PSM:
         self._first_dt = 1.0 / self.rate_hz
         self._max_interval_s = float(p.max_interval_s)
         self._batch_only = p.filter_mode == "zero_phase"
+        # a checked sample's acc, gyr, mag (copies, contiguous), reused from sample to sample:
+        # the orientation filter and the kernel read them during the step and keep nothing (the
+        # rows are views of the buffer; a PSM cannot be deep-copied or pickled, VQF cannot)
+        self._sample_rows = np.zeros((3, 3))
+        self._acc_row, self._gyr_row, self._mag_row = self._sample_rows
         self.reset()
 
     # ----- state -----
@@ -286,9 +261,9 @@ class PSM:
 
         The checks of :meth:`run`'s recordings, per sample: t a finite number after the previous
         one, acc, gyr (and mag) three finite numbers each, within the physical ranges. A sample
-        whose vectors already are (3,) float64 arrays takes a fast path through the same checks
-        (:func:`_plain_sample`); anything else is checked and converted by
-        :func:`_checked_sample`, with the same one-line errors.
+        whose vectors are (3,) float64 arrays is checked in compiled code
+        (``psm.stream_kernel.copy_checked_sample``); anything else, and a sample that fails there,
+        is checked and converted by :func:`_checked_sample`, which raises the one-line errors.
         """
         if self._batch_only:
             raise ValueError("PSMParams.filter_mode='zero_phase' is batch-only: use PSM.run, or "
@@ -297,8 +272,13 @@ class PSM:
         if not (isinstance(t, float) and math.isfinite(t)):
             t = finite_number(t, "Sample.t")
         t = float(t)
-        plain = _plain_sample(acc, gyr, mag)
-        acc, gyr, mag = plain if plain is not None else _checked_sample(t, acc, gyr, mag)
+        rows = self._sample_rows
+        if _float_vectors(acc, gyr, mag) and copy_checked_sample(acc, gyr, mag, rows):
+            acc, gyr = self._acc_row, self._gyr_row
+            if mag is not None:
+                mag = self._mag_row
+        else:
+            acc, gyr, mag = _checked_sample(t, acc, gyr, mag)
         st = self.state
         t_prev = st.t_prev
         if t_prev is None:

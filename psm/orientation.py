@@ -68,6 +68,9 @@ class OrientationFilter:
 
             mag_ts = 1.0 / min(config.mag_rate_hz, self.rate_hz)
             self._vqf = VQF(1.0 / self.rate_hz, -1.0, mag_ts, tauAcc=config.tau_acc_s)
+            # bound once: step_parts runs per sample
+            self._vqf_update = self._vqf.update
+            self._vqf_bias = self._vqf.getBiasEstimate
         else:
             import imufusion
 
@@ -99,20 +102,19 @@ class OrientationFilter:
         for bit). ``PSM.step`` subtracts inside its compiled call instead of in NumPy."""
         use_mag = self._use_mag and mag is not None
         if self._is_vqf:
-            v = self._vqf
             # a held magnetometer value is not passed again (NaN compares unequal: passed);
             # compared as Python floats (exact, and cheaper than indexing the array)
             if use_mag:
                 values = mag.tolist()
                 last = self._last_mag
                 if values[0] == last[0] and values[1] == last[1] and values[2] == last[2]:
-                    v.update(gyr, acc)  # = updateGyr, updateAcc
+                    self._vqf_update(gyr, acc)  # = updateGyr, updateAcc
                 else:
-                    v.update(gyr, acc, mag)  # = updateGyr, updateAcc, updateMag
+                    self._vqf_update(gyr, acc, mag)  # = updateGyr, updateAcc, updateMag
                     self._last_mag = values
-                return v.getQuat9D(), gyr, v.getBiasEstimate()[0]
-            v.update(gyr, acc)
-            return v.getQuat6D(), gyr, v.getBiasEstimate()[0]
+                return self._vqf.getQuat9D(), gyr, self._vqf_bias()[0]
+            self._vqf_update(gyr, acc)
+            return self._vqf.getQuat6D(), gyr, self._vqf_bias()[0]
         gyr_deg = self._bias.update(gyr * _DEG)
         self._ahrs.set_sample_period(dt)
         if use_mag:

@@ -1,4 +1,4 @@
-"""The compiled call of one streamed sample: :func:`psm.kernel.psm_step_kernel` with few arguments.
+"""The compiled calls of one streamed sample: its check, and ``psm_step_kernel`` with few arguments.
 
 ``PSM.step`` pays for every argument of a compiled call: numba's dispatcher types and unboxes each
 one per call, about 50 ns an array, ``None`` or ``True`` on the 2-core machine
@@ -12,13 +12,20 @@ filter (rate = gyr − bias, rad/s) that ``PSM.step`` would otherwise do as a Nu
 Bit for bit ``psm_step_kernel``: the same function is called (with the same argument types, so
 the same compiled code as ``PSM.run``'s loop), on copies of the same float64 values, and the
 subtraction is the same IEEE operation per component.
+
+:func:`copy_checked_sample` is the sample's check before the orientation filter sees it (finite
+values within the physical ranges), done on the values in compiled code instead of as Python
+floats, with the copy into contiguous arrays the filter needs.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
+from .io import ACC_ABS_MAX, GYRO_RAD_MAX
 from .kernel import OUT, psm_step_kernel
 from .slots import slots
 
@@ -87,3 +94,28 @@ def psm_stream_kernel(q, gyr, bias, acc, dt, reset, setup, state, out, selectors
     kb_euler, rk4, geodesic, bilinear, moment, zyx, paper = selectors
     psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, basis, weight, state, out,
                     kb_euler, rk4, geodesic, bilinear, moment, zyx, paper)
+
+
+@njit(cache=True)
+def copy_checked_sample(acc, gyr, mag, rows):
+    """True if acc (m/s²) and gyr (rad/s) are three numbers each within ``ACC_ABS_MAX`` and
+    ``GYRO_RAD_MAX`` in absolute value and mag (µT) three finite numbers or None; then they are
+    copied into ``rows`` (3, 3): acc, gyr, mag (row 2 left alone without mag). False (nothing
+    copied, or a partial copy never used) otherwise, for any shape but (3,). A comparison with
+    NaN is false, so a non-finite acc or gyr fails the range test."""
+    if acc.shape[0] != 3 or gyr.shape[0] != 3:
+        return False
+    for i in range(3):
+        if not (abs(acc[i]) <= ACC_ABS_MAX and abs(gyr[i]) <= GYRO_RAD_MAX):
+            return False
+    if mag is not None:
+        if mag.shape[0] != 3:
+            return False
+        for i in range(3):
+            if not math.isfinite(mag[i]):
+                return False
+            rows[2, i] = mag[i]
+    for i in range(3):
+        rows[0, i] = acc[i]
+        rows[1, i] = gyr[i]
+    return True
