@@ -215,15 +215,13 @@ def read_recording_metadata(path: str | os.PathLike) -> dict:
 
 # ----- validation -----
 
-def _check_finite(frame: pd.DataFrame, columns: tuple[str, ...]) -> None:
-    for col in columns:
-        values = frame[col].to_numpy(dtype=float)
-        bad = ~np.isfinite(values)
-        if bad.any():
-            row = int(np.flatnonzero(bad)[0])
-            raise RecordingError(f"column {col!r} has {int(bad.sum())} NaN/inf value(s), first at "
-                                 f"row {row}; clean the file or load with on_invalid='drop' "
-                                 "(--on-invalid drop)")
+def _check_finite(col: str, values: np.ndarray) -> None:
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise RecordingError(f"column {col!r} has {int(bad.sum())} NaN/inf value(s), first at "
+                             f"row {row}; clean the file or load with on_invalid='drop' "
+                             "(--on-invalid drop)")
 
 
 def validate_columns(frame: pd.DataFrame) -> list[str]:
@@ -231,6 +229,13 @@ def validate_columns(frame: pd.DataFrame) -> list[str]:
     rows, the :data:`REQUIRED` columns, all or none of :data:`MAG`, numeric (not boolean) and
     finite values in them, and a strictly increasing ``t``; returns the magnetometer columns
     present. The checks of the values against physics (units, ranges) are ``psm.io``'s."""
+    return checked_columns(frame)[0]
+
+
+def checked_columns(frame: pd.DataFrame) -> tuple[list[str], dict[str, np.ndarray]]:
+    """:func:`validate_columns`, also returning the float64 values of every column it checked
+    (``{name: (N,) array}``: :data:`REQUIRED` and the magnetometer columns present), each column
+    read from the frame once (``psm.io`` takes its arrays from here)."""
     if len(frame) == 0:
         raise RecordingError("recording is empty (no samples)")
     missing = [c for c in REQUIRED if c not in frame.columns]
@@ -240,18 +245,23 @@ def validate_columns(frame: pd.DataFrame) -> list[str]:
     present_mag = [c for c in MAG if c in frame.columns]
     if present_mag and len(present_mag) != 3:
         raise RecordingError(f"recording has {present_mag} but needs all of {list(MAG)} or none")
-    for col in (*REQUIRED, *present_mag):
-        if not (pd.api.types.is_numeric_dtype(frame[col])
-                and not pd.api.types.is_bool_dtype(frame[col])):
-            raise RecordingError(f"column {col!r} is not numeric (dtype {frame[col].dtype})")
-    _check_finite(frame, (*REQUIRED, *present_mag))
-    t = frame["t"].to_numpy(dtype=float)
+    checked = (*REQUIRED, *present_mag)
+    series = {col: frame[col] for col in checked}
+    for col in checked:
+        dtype = series[col].dtype
+        if not (pd.api.types.is_numeric_dtype(dtype) and not pd.api.types.is_bool_dtype(dtype)):
+            raise RecordingError(f"column {col!r} is not numeric (dtype {dtype})")
+    values = {}
+    for col in checked:
+        values[col] = series[col].to_numpy(dtype=float)
+        _check_finite(col, values[col])
+    t = values["t"]
     dt = np.diff(t)
     if np.any(dt <= 0):
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
         raise RecordingError(f"column 't' is not strictly increasing at row {row} "
                              f"(t={t[row - 1]!r} then {t[row]!r} s)")
-    return present_mag
+    return present_mag, values
 
 
 # ----- the tilt column -----

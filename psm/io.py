@@ -63,6 +63,7 @@ from .contract import (  # noqa: F401 (the column and unit names: public here to
     REQUIRED,
     STANDARD_GRAVITY,
     TIME_UNITS,
+    checked_columns,
     read_metadata,
     validate_columns,
 )
@@ -137,12 +138,11 @@ def _likely_unit(median_norm_si: float, declared: str, table: dict, lo: float, h
     return None
 
 
-def _column_block(frame: pd.DataFrame, columns: tuple[str, ...]) -> np.ndarray:
-    """(N, len(columns)) C-contiguous float64 array of ``columns``, filled one column at a time
-    (several times cheaper than selecting a sub-frame and converting it)."""
-    out = np.empty((len(frame), len(columns)))
+def _column_block(values: dict[str, np.ndarray], columns: tuple[str, ...]) -> np.ndarray:
+    """(N, len(columns)) C-contiguous float64 array of ``columns`` from their (N,) arrays."""
+    out = np.empty((len(values[columns[0]]), len(columns)))
     for i, name in enumerate(columns):
-        out[:, i] = frame[name].to_numpy(dtype=float)
+        out[:, i] = values[name]
     return out
 
 
@@ -179,8 +179,8 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
                       max_interval_s: float | None = None,
                       statistics: bool = True) -> RecordingArrays:
     """:func:`validate_recording`, returning the arrays it checked (each column read once)."""
-    present_mag = validate_columns(frame)
-    t = np.ascontiguousarray(frame["t"].to_numpy(dtype=float))
+    present_mag, values = checked_columns(frame)  # every column read once, here
+    t = np.ascontiguousarray(values["t"])
     dt = np.diff(t)
     if statistics and max_interval_s is not None and len(t) > 1 and \
             np.median(dt) > max_interval_s:
@@ -190,7 +190,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
         raise RecordingError(f"column 't': median interval {med:.4g} s (rate "
                              f"{1 / med:.3g} Hz) exceeds max_interval_s={max_interval_s:g} s: "
                              f"every sample would be a gap and nothing could be assessed{hint}")
-    gyr = _column_block(frame, GYR)
+    gyr = _column_block(values, GYR)
     _check_absolute(gyr, GYR, GYRO_RAD_MAX, "gyroscope in rad/s",
                     f"|ω| <= {GYRO_RAD_MAX:g} rad/s = 2000 °/s; the values look like deg/s, "
                     "declare gyro unit deg/s")
@@ -210,7 +210,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
             np.percentile(gyr_norm, 99) < GYRO_P99_MIN:
         log.warning("gyr_x..z declared deg/s reach only %.3g rad/s (99th percentile): if the "
                     "values are rad/s, declare gyro unit rad/s", np.percentile(gyr_norm, 99))
-    acc = _column_block(frame, ACC)
+    acc = _column_block(values, ACC)
     med = float(np.median(np.linalg.norm(acc, axis=1)))
     if statistics and not ACC_MEDIAN_MIN <= med <= ACC_MEDIAN_MAX:
         unit = _likely_unit(med, acc_unit if acc_unit in ACC_UNITS else "m/s^2", ACC_UNITS,
@@ -225,7 +225,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
     _check_absolute(acc, ACC, ACC_ABS_MAX, "accelerometer", "|a| <= 400 g")
     mag = None
     if present_mag:
-        mag = _column_block(frame, MAG)
+        mag = _column_block(values, MAG)
         med = float(np.median(np.linalg.norm(mag, axis=1)))
         lo, hi = MAG_MEDIAN_RANGE
         if statistics and not lo <= med <= hi:
