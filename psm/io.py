@@ -146,6 +146,14 @@ def _column_block(values: dict[str, np.ndarray], columns: tuple[str, ...]) -> np
     return out
 
 
+def _row_norms(block: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norm of each row of an (N, 3) array: ``np.linalg.norm(block, axis=1)`` bit
+    for bit (the same squares summed in the same order, ((x² + y²) + z²), then the square root),
+    without its generic reduction (about 4x faster)."""
+    x, y, z = block[:, 0], block[:, 1], block[:, 2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
 def _check_absolute(block: np.ndarray, columns: tuple[str, ...], limit: float, what: str,
                     hint: str) -> None:
     values = np.abs(block)
@@ -194,7 +202,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
     _check_absolute(gyr, GYR, GYRO_RAD_MAX, "gyroscope in rad/s",
                     f"|ω| <= {GYRO_RAD_MAX:g} rad/s = 2000 °/s; the values look like deg/s, "
                     "declare gyro unit deg/s")
-    gyr_norm = np.linalg.norm(gyr, axis=1)
+    gyr_norm = _row_norms(gyr)
     if statistics and np.median(gyr_norm) > GYRO_MEDIAN_MAX:
         raise RecordingError("columns gyr_x..z have a median norm above "
                              f"{GYRO_MEDIAN_MAX} rad/s: they look like deg/s; declare deg/s")
@@ -211,7 +219,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
         log.warning("gyr_x..z declared deg/s reach only %.3g rad/s (99th percentile): if the "
                     "values are rad/s, declare gyro unit rad/s", np.percentile(gyr_norm, 99))
     acc = _column_block(values, ACC)
-    med = float(np.median(np.linalg.norm(acc, axis=1)))
+    med = float(np.median(_row_norms(acc)))
     if statistics and not ACC_MEDIAN_MIN <= med <= ACC_MEDIAN_MAX:
         unit = _likely_unit(med, acc_unit if acc_unit in ACC_UNITS else "m/s^2", ACC_UNITS,
                             ACC_MEDIAN_MIN, ACC_MEDIAN_MAX)
@@ -226,7 +234,7 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
     mag = None
     if present_mag:
         mag = _column_block(values, MAG)
-        med = float(np.median(np.linalg.norm(mag, axis=1)))
+        med = float(np.median(_row_norms(mag)))
         lo, hi = MAG_MEDIAN_RANGE
         if statistics and not lo <= med <= hi:
             unit = _likely_unit(med, mag_unit if mag_unit in MAG_UNITS else "uT", MAG_UNITS,
