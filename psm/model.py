@@ -2,8 +2,9 @@
 
 ``PSM.step(sample) -> Estimate`` consumes one IMU sample; ``PSM.run(recording) -> DataFrame``
 runs a whole recording from a fresh state. Both call the same compiled per-sample kernel
-``psm.kernel.psm_step_kernel`` (batch through a compiled loop over it) after the same orientation
-filter calls, so they agree bit for bit in the default (causal-filter) configuration. With
+``psm.kernel.psm_step_kernel`` (batch through a compiled loop over it, streaming through
+``psm.stream_kernel``, one compiled call of few arguments) after the same orientation filter
+calls, so they agree bit for bit in the default (causal-filter) configuration. With
 ``filter_mode="zero_phase"`` only ``run`` works (the filter needs the future).
 
 Per sample (Algorithm 1): orientation (``psm.orientation``) → θ_m, Euler rates θ̇_m → low-pass
