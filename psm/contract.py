@@ -242,6 +242,8 @@ def checked_columns(frame: pd.DataFrame) -> tuple[list[str], dict[str, np.ndarra
     if missing:
         raise RecordingError(f"recording lacks column(s) {missing}; required: {list(REQUIRED)}"
                              f" (+ optional {list(MAG)})")
+    from pandas.api.types import is_bool_dtype, is_numeric_dtype
+
     present_mag = [c for c in MAG if c in frame.columns]
     if present_mag and len(present_mag) != 3:
         raise RecordingError(f"recording has {present_mag} but needs all of {list(MAG)} or none")
@@ -249,7 +251,7 @@ def checked_columns(frame: pd.DataFrame) -> tuple[list[str], dict[str, np.ndarra
     series = {col: frame[col] for col in checked}
     for col in checked:
         dtype = series[col].dtype
-        if not (pd.api.types.is_numeric_dtype(dtype) and not pd.api.types.is_bool_dtype(dtype)):
+        if not (is_numeric_dtype(dtype) and not is_bool_dtype(dtype)):
             raise RecordingError(f"column {col!r} is not numeric (dtype {dtype})")
     values = {}
     for col in checked:
