@@ -63,6 +63,7 @@ from .contract import (  # noqa: F401 (the column and unit names: public here to
     REQUIRED,
     STANDARD_GRAVITY,
     TIME_UNITS,
+    checked_columns,
     read_metadata,
     validate_columns,
 )
@@ -137,13 +138,20 @@ def _likely_unit(median_norm_si: float, declared: str, table: dict, lo: float, h
     return None
 
 
-def _column_block(frame: pd.DataFrame, columns: tuple[str, ...]) -> np.ndarray:
-    """(N, len(columns)) C-contiguous float64 array of ``columns``, filled one column at a time
-    (several times cheaper than selecting a sub-frame and converting it)."""
-    out = np.empty((len(frame), len(columns)))
+def _column_block(values: dict[str, np.ndarray], columns: tuple[str, ...]) -> np.ndarray:
+    """(N, len(columns)) C-contiguous float64 array of ``columns`` from their (N,) arrays."""
+    out = np.empty((len(values[columns[0]]), len(columns)))
     for i, name in enumerate(columns):
-        out[:, i] = frame[name].to_numpy(dtype=float)
+        out[:, i] = values[name]
     return out
+
+
+def _row_norms(block: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norm of each row of an (N, 3) array: ``np.linalg.norm(block, axis=1)`` bit
+    for bit (the same squares summed in the same order, ((x² + y²) + z²), then the square root),
+    without its generic reduction (about 4x faster)."""
+    x, y, z = block[:, 0], block[:, 1], block[:, 2]
+    return np.sqrt(x * x + y * y + z * z)
 
 
 def _check_absolute(block: np.ndarray, columns: tuple[str, ...], limit: float, what: str,
@@ -179,8 +187,8 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
                       max_interval_s: float | None = None,
                       statistics: bool = True) -> RecordingArrays:
     """:func:`validate_recording`, returning the arrays it checked (each column read once)."""
-    present_mag = validate_columns(frame)
-    t = np.ascontiguousarray(frame["t"].to_numpy(dtype=float))
+    present_mag, values = checked_columns(frame)  # every column read once, here
+    t = np.ascontiguousarray(values["t"])
     dt = np.diff(t)
     if statistics and max_interval_s is not None and len(t) > 1 and \
             np.median(dt) > max_interval_s:
@@ -190,11 +198,11 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
         raise RecordingError(f"column 't': median interval {med:.4g} s (rate "
                              f"{1 / med:.3g} Hz) exceeds max_interval_s={max_interval_s:g} s: "
                              f"every sample would be a gap and nothing could be assessed{hint}")
-    gyr = _column_block(frame, GYR)
+    gyr = _column_block(values, GYR)
     _check_absolute(gyr, GYR, GYRO_RAD_MAX, "gyroscope in rad/s",
                     f"|ω| <= {GYRO_RAD_MAX:g} rad/s = 2000 °/s; the values look like deg/s, "
                     "declare gyro unit deg/s")
-    gyr_norm = np.linalg.norm(gyr, axis=1)
+    gyr_norm = _row_norms(gyr)
     if statistics and np.median(gyr_norm) > GYRO_MEDIAN_MAX:
         raise RecordingError("columns gyr_x..z have a median norm above "
                              f"{GYRO_MEDIAN_MAX} rad/s: they look like deg/s; declare deg/s")
@@ -210,8 +218,8 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
             np.percentile(gyr_norm, 99) < GYRO_P99_MIN:
         log.warning("gyr_x..z declared deg/s reach only %.3g rad/s (99th percentile): if the "
                     "values are rad/s, declare gyro unit rad/s", np.percentile(gyr_norm, 99))
-    acc = _column_block(frame, ACC)
-    med = float(np.median(np.linalg.norm(acc, axis=1)))
+    acc = _column_block(values, ACC)
+    med = float(np.median(_row_norms(acc)))
     if statistics and not ACC_MEDIAN_MIN <= med <= ACC_MEDIAN_MAX:
         unit = _likely_unit(med, acc_unit if acc_unit in ACC_UNITS else "m/s^2", ACC_UNITS,
                             ACC_MEDIAN_MIN, ACC_MEDIAN_MAX)
@@ -225,8 +233,8 @@ def _validated_arrays(frame: pd.DataFrame, *, gyro_unit: str = "rad/s",
     _check_absolute(acc, ACC, ACC_ABS_MAX, "accelerometer", "|a| <= 400 g")
     mag = None
     if present_mag:
-        mag = _column_block(frame, MAG)
-        med = float(np.median(np.linalg.norm(mag, axis=1)))
+        mag = _column_block(values, MAG)
+        med = float(np.median(_row_norms(mag)))
         lo, hi = MAG_MEDIAN_RANGE
         if statistics and not lo <= med <= hi:
             unit = _likely_unit(med, mag_unit if mag_unit in MAG_UNITS else "uT", MAG_UNITS,
