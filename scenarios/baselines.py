@@ -75,12 +75,22 @@ class BaselineConfig:
     tilt_cutoff_hz: float = TILT_CUTOFF_HZ
 
 
+def _columns(rec: pd.DataFrame, names: tuple[str, ...]) -> np.ndarray:
+    """(N, len(names)) float64 of those columns, in the Fortran layout ``rec[list(names)]
+    .to_numpy()`` gives, read one column at a time (a sub-frame selection costs several times
+    more)."""
+    out = np.empty((len(rec), len(names)), order="F")
+    for k, name in enumerate(names):
+        out[:, k] = rec[name].to_numpy(dtype=float)
+    return out
+
+
 def _gyro(rec: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    return rec["t"].to_numpy(dtype=float), rec[list(GYR)].to_numpy(float)
+    return rec["t"].to_numpy(dtype=float), _columns(rec, GYR)
 
 
 def _acc(rec: pd.DataFrame) -> np.ndarray:
-    return rec[list(ACC)].to_numpy(dtype=float)
+    return _columns(rec, ACC)
 
 
 def always_safe_score(rec: pd.DataFrame, cfg: BaselineConfig) -> np.ndarray:

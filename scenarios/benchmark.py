@@ -45,6 +45,7 @@ line; the pooled numbers are ``scenarios.pooling`` and ``scenarios.evaluation``,
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -197,6 +198,14 @@ def benchmark_spec(sensor: str = "bno055", calibration: dict | None = None) -> T
                      detectors=DetectorSpec(calibration=entries)).resolve()
 
 
+@functools.lru_cache(maxsize=4)
+def _pair_base_spec(sensor: str, calibration_json: str | None) -> TrialSpec:
+    """:func:`benchmark_spec` once per process for the pairs of a run (``calibration`` as its
+    canonical JSON, a hashable key)."""
+    return benchmark_spec(sensor, None if calibration_json is None
+                          else json.loads(calibration_json))
+
+
 def judge_recording(rec, calibration: dict | None = None, spec: TrialSpec | None = None
                     ) -> tuple[list[ScoredDetector], np.ndarray]:
     """The PSM and every baseline of ``spec`` (default :func:`benchmark_spec` of the
@@ -223,7 +232,8 @@ def evaluate_pair(task: BenchTask) -> BenchResult:
     the baselines), the twin events and the evidence."""
     from scenarios.spec import run_pair
 
-    base = benchmark_spec(task.sensor, task.calibration)
+    base = _pair_base_spec(task.sensor, None if task.calibration is None
+                           else json.dumps(task.calibration, sort_keys=True))
     clean, pert = run_pair(base.with_overrides(key=task.perturbed))
     if clean.spec.key != task.clean:
         raise ValueError(f"{task.clean} is not the twin of {task.perturbed}")

@@ -71,6 +71,10 @@ samples arrive (``sim.sensor_stream.link_rate_hz`` of the sensor configuration: 
 of a streaming link, 1 / mean polling interval of a polled one)."""
 
 
+_preset = functools.lru_cache(maxsize=None)(preset)
+"""``sim.bno055.preset``, built once per name (a frozen configuration)."""
+
+
 # ----- the parts ---------------------------------------------------------------------------
 
 
@@ -79,7 +83,7 @@ def sensor_config(preset_name: str, link_rate_hz_override: float | None = None) 
     the preset's link; the device rate streams every sample (``mode="stream"``); below it the
     host polls at exactly that rate (``mode="poll"``), the preset's latency, jitter and losses
     kept."""
-    cfg = preset(preset_name)
+    cfg = _preset(preset_name)
     if link_rate_hz_override is None:
         return cfg
     if link_rate_hz_override == cfg.clock.imu_rate_hz:
@@ -113,7 +117,7 @@ class SensorSpec:
             raise OptionError(f"sensor.site must be one of {', '.join(RECORDING_SITES)}; got "
                               f"{self.site!r}")
         if self.rate_hz is not None:
-            device = preset(self.preset).clock.imu_rate_hz
+            device = _preset(self.preset).clock.imu_rate_hz
             if not (_is_number(self.rate_hz) and 0 < self.rate_hz <= device):
                 raise OptionError(f"sensor.rate_hz must be a number in (0, {device:g}] Hz (the "
                                   f"device rate) or null; got {self.rate_hz!r}")
@@ -256,7 +260,10 @@ class TrialSpec:
         """This spec with :class:`Resolved` filled (idempotent)."""
         if self.resolved is not None:
             return self
-        return dataclasses.replace(self, resolved=_derive(self))
+        # derived once: ``replace`` with ``resolved`` given would derive it again to check it
+        spec = dataclasses.replace(self, resolved=None)
+        object.__setattr__(spec, "resolved", _derive(spec))
+        return spec
 
     @property
     def is_resolved(self) -> bool:
@@ -407,7 +414,7 @@ def record_spec(spec: TrialSpec, trial: SimulatedTrial | None = None) -> Recordi
     trial = simulate_spec(spec) if trial is None else trial
     cfg = spec.resolved.sensor
     # the preset's name (kept in the metadata) when the configuration is the preset's own
-    sensor = spec.sensor.preset if cfg == preset(spec.sensor.preset) else cfg
+    sensor = spec.sensor.preset if cfg == _preset(spec.sensor.preset) else cfg
     return record(trial, sensor, site=spec.sensor.site)
 
 
@@ -427,11 +434,29 @@ def load_spec_map(spec: TrialSpec):
     differs from the resolved one is a one-line :class:`OptionError`."""
     from psm.probability_map import load_map
 
+    _check_map_unchanged(spec)
+    ref = spec.psm.map
+    return None if ref.packaged else load_map(ref.path)
+
+
+def _check_map_unchanged(spec: TrialSpec) -> None:
     ref = spec.psm.map
     if spec.resolved is not None and _file_sha256(ref.file()) != spec.resolved.map_sha256:
         raise OptionError(f"psm.map: {ref.file()} has changed since the spec was resolved "
                           f"(SHA-256 differs from {spec.resolved.map_sha256[:16]}...)")
-    return None if ref.packaged else load_map(ref.path)
+
+
+@functools.lru_cache(maxsize=16)
+def _batch_psm(rate_hz: float, params: PSMParams, orientation: OrientationConfig, ref: MapRef,
+               map_sha256: str):
+    """A PSM of these settings for :func:`judge`, built once per process and setting: ``PSM.run``
+    starts every recording from a fresh state, so one object serves every trial of a
+    participant (``map_sha256`` in the key: a changed map file is a new PSM)."""
+    from psm.factory import build_psm
+    from psm.probability_map import load_map
+
+    return build_psm(rate_hz=rate_hz, params=params,
+                     pmap=None if ref.packaged else load_map(ref.path), orientation=orientation)
 
 
 def spec_detectors(spec: TrialSpec, recording: Recording, psm_frame: pd.DataFrame
@@ -452,7 +477,11 @@ def judge(spec: TrialSpec, recording: Recording, stage=None
           ) -> tuple[pd.DataFrame, list[ScoredDetector], np.ndarray, list[TrialScore]]:
     """(PSM output, detectors, scored mask, scores) of the spec on ``recording`` (a recording
     of the spec's trial and sensor, e.g. :func:`record_spec`'s or one read back from disk)."""
-    psm_frame = build_spec_psm(spec).run(recording.frame)
+    spec = spec.resolve()
+    _check_map_unchanged(spec)
+    r = spec.resolved
+    psm = _batch_psm(r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256)
+    psm_frame = psm.run(recording.frame)
     if stage is not None:
         stage("score")
     detectors = spec_detectors(spec, recording, psm_frame)
