@@ -78,7 +78,7 @@ from scenarios.evaluation import (
     score_trial,
     stumble_windows,
 )
-from scenarios.executors import ExecutorConfig, SchedulerUnreachable, run_tasks
+from scenarios.executors import ExecutorConfig, SchedulerUnreachable, Workers, run_tasks
 from scenarios.seeds import EVALUATION_SEED, check_seed
 from sim.bno055 import PRESET_NAMES
 from sim.motions import SPEEDS
@@ -94,6 +94,10 @@ DEFAULT_TRIALS: int = 10
 """Trials per participant and speed (each run clean and perturbed) of the default benchmark."""
 
 QUICK_TRIALS: int = 1
+WORKER_PRELOAD: tuple[str, ...] = ("scenarios.benchmark", "scenarios.benchmark_report",
+                                   "matplotlib.pyplot")
+"""Modules a benchmark worker imports as it starts (its pairs, then the figures it may draw),
+while the calling process still imports and plans."""
 DETECTORS: tuple[str, ...] = (PSM_DETECTOR, *SCORED_BASELINES)
 
 
@@ -253,14 +257,16 @@ def evaluate_pair(task: BenchTask) -> BenchResult:
 
 
 def run_benchmark(config: BenchmarkConfig, executor: ExecutorConfig,
-                  progress: bool = True, calibration: dict | None = None) -> BenchResult:
+                  progress: bool = True, calibration: dict | None = None,
+                  workers: Workers | None = None) -> BenchResult:
     """Every detector's score on every trial of ``config`` (trial order), the twin events and
-    the continuous-score evidence; ``calibration`` adds the calibrated detectors."""
+    the continuous-score evidence; ``calibration`` adds the calibrated detectors. ``workers``:
+    ``executor``'s processes if already started (:data:`WORKER_PRELOAD`), else started here."""
     keys = config.keys()
     tasks = [BenchTask(c, p, config.sensor, calibration)
              for c, p in zip(keys[::2], keys[1::2], strict=True)]
     results = run_tasks(evaluate_pair, tasks, executor=executor,
-                        progress="benchmark" if progress else None)
+                        progress="benchmark" if progress else None, workers=workers)
     return BenchResult(scores=[s for r in results for s in r.scores],
                        twin_events=[s for r in results for s in r.twin_events],
                        evidence=[e for r in results for e in r.evidence],
@@ -345,7 +351,6 @@ def _main(argv: list[str] | None = None) -> int:
     from psm.output_folder import check_output_folder, output_folder
 
     args = build_parser().parse_args(argv)
-    from scenarios.benchmark_report import console_summary, write_outputs
     start = time.perf_counter()
     check_output_folder(args.out, command=COMMAND, overwrite=args.overwrite)
     try:
@@ -354,14 +359,20 @@ def _main(argv: list[str] | None = None) -> int:
         calibration = (load_calibration(args.calibration, config.sensor)
                        if args.calibration is not None else None)
         budget = FalseAlarmBudget.of_run(args.fa_per_hour, calibration)
-        result = run_benchmark(config, executor, progress=not args.no_progress,
-                               calibration=calibration)
+        # the workers start (and import) first, while this process imports the report
+        with Workers(executor, preload=WORKER_PRELOAD) as workers:
+            from scenarios.benchmark_report import console_summary, write_outputs
+
+            result = run_benchmark(config, executor, progress=not args.no_progress,
+                                   calibration=calibration, workers=workers)
+            with output_folder(args.out, command=COMMAND, overwrite=args.overwrite) as tmp:
+                # a worker draws the figures while this process pools and writes the tables
+                df, pooled = write_outputs(tmp, config, result,
+                                           lambda: threshold_free(result, budget), budget,
+                                           calibration, workers=workers)
     except (ValueError, SchedulerUnreachable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    pooled = threshold_free(result, budget)
-    with output_folder(args.out, command=COMMAND, overwrite=args.overwrite) as tmp:
-        df = write_outputs(tmp, config, result, pooled, budget, calibration)
     print(console_summary(config, df, pooled, budget))
     print(f"\nwrote {args.out}/table.md, metrics.json, results.csv, table2.png, "
           f"participants.png, events.png, roc.png, events_vs_false_alarms.png "
@@ -375,5 +386,18 @@ def main(argv: list[str] | None = None) -> int:
     return run_command(_main, argv, prog=COMMAND)
 
 
+def exit_now(code: int) -> None:
+    """End the command with ``code`` once its outputs are written and its workers joined:
+    logging and the standard streams flushed, without Python's teardown of the modules a run
+    loaded (MuJoCo, numba, pandas, Matplotlib: about 0.5-0.8 s after the last line)."""
+    import logging
+    import os
+
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_now(main())

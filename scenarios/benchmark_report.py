@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +28,7 @@ from scenarios.evaluation import (
     FalseAlarmBudget,
     PooledScore,
 )
-from scenarios.metric_figures import curve_figures
+from scenarios.metric_figures import curve_figures, figure_curves
 from scenarios.pooling import event_table, pooled_metrics, results_frame, success_table
 from scenarios.report_tables import figure_png, mean_se_cell, number, table_head
 from scenarios.spec import PSM_DETECTOR
@@ -173,11 +175,12 @@ def calibration_check_markdown(pooled: dict[str, dict[str, PooledScore]],
 
 def render_table(config: Any, df: pd.DataFrame, result: Any,
                  map_provenance: str, pooled: dict[str, dict[str, PooledScore]],
-                 budget: FalseAlarmBudget | None = None, calibration: dict | None = None
-                 ) -> str:
+                 budget: FalseAlarmBudget | None = None, calibration: dict | None = None,
+                 events: pd.DataFrame | None = None) -> str:
     """The whole ``table.md``. ``config``: the run's ``scenarios.benchmark.BenchmarkConfig``;
     ``result``: its ``BenchResult`` (``scores``, ``twin_events``); ``pooled``: its threshold-free
-    metrics (``scenarios.benchmark.threshold_free``)."""
+    metrics (``scenarios.benchmark.threshold_free``); ``events``: its ``event_table`` if
+    already made."""
     budget = budget or FalseAlarmBudget()
     speeds = tuple(s for s in SPEEDS if s in config.speeds)
     n_trials = df[["participant", "speed", "trial", "perturb"]].drop_duplicates().shape[0]
@@ -187,7 +190,7 @@ def render_table(config: Any, df: pd.DataFrame, result: Any,
         detector=PSM_DETECTOR), "participant")
     part_base = success_table(df[df["detector"] == "always_safe"], "participant")
     met = pooled_metrics(df)
-    ev = event_table(result.scores, result.twin_events)
+    ev = event_table(result.scores, result.twin_events) if events is None else events
     return "\n".join([
         "# Benchmark: the PSM beside baselines, threshold-free and at Table II's operating point",
         "",
@@ -270,8 +273,9 @@ def _floor(values: pd.Series) -> float:
     return max(0.0, 10.0 * math.floor((lo - 2.0) / 10.0))
 
 
-def _figures(config: Any, df: pd.DataFrame, result: Any
-             ) -> dict[str, bytes]:
+def summary_figures(config: Any, df: pd.DataFrame, events: pd.DataFrame) -> dict[str, bytes]:
+    """``table2.png``, ``participants.png`` and ``events.png`` (PNG bytes) of the score rows
+    ``df`` (``results_frame``) and the event table ``events`` (``event_table``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -323,7 +327,7 @@ def _figures(config: Any, df: pd.DataFrame, result: Any
     figs["participants.png"] = png(fig)
 
     # (d) event detection per kind
-    ev = event_table(result.scores, result.twin_events)
+    ev = events
     fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
     kinds = list(dict.fromkeys(ev["kind"])) if len(ev) else []
     xk = np.arange(len(kinds))
@@ -343,25 +347,44 @@ def _figures(config: Any, df: pd.DataFrame, result: Any
 
 
 def write_outputs(out: Path, config: Any, result: Any,
-                  pooled: dict[str, dict[str, PooledScore]],
-                  budget: FalseAlarmBudget | None = None, calibration: dict | None = None
-                  ) -> pd.DataFrame:
+                  pooled: dict[str, dict[str, PooledScore]] | Callable[[], dict],
+                  budget: FalseAlarmBudget | None = None, calibration: dict | None = None,
+                  *, workers: Any = None
+                  ) -> tuple[pd.DataFrame, dict[str, dict[str, PooledScore]]]:
     """Write results.csv, metrics.json, table.md and the figures into ``out`` (each file
-    atomically); ``config``, ``result``, ``pooled`` as :func:`render_table`'s."""
+    atomically); ``config``, ``result``, ``pooled`` as :func:`render_table`'s.
+
+    ``pooled`` may be a function that computes them (``scenarios.benchmark.threshold_free``),
+    called here once the figures that do not need them are on their way; ``workers``
+    (``scenarios.executors.Workers``): the figures are drawn by a worker while this process
+    pools the evidence and writes the tables (the same bytes as drawn here). Returns the score
+    rows (``results.csv``) and the pooled metrics."""
     budget = budget or FalseAlarmBudget()
     df = results_frame(result.scores)
+    events = event_table(result.scores, result.twin_events)
+    submit = workers.submit if workers is not None and workers.local_processes > 1 else _now
+    summary = submit(summary_figures, config, df, events)
+    if callable(pooled):
+        pooled = pooled()
+    curves = submit(curve_figures, figure_curves(pooled), budget.medium_per_hour)
     pmap = load_default_map()
     provenance = pmap.metadata.get("provenance", "(no provenance recorded)")
     atomic_write_bytes(out / "results.csv", df.to_csv(index=False).encode("utf-8"))
     atomic_write_bytes(out / "metrics.json", json.dumps(
         metrics_document(pooled), indent=2, allow_nan=False).encode("utf-8"))
     atomic_write_bytes(out / "table.md", render_table(
-        config, df, result, provenance, pooled, budget, calibration).encode("utf-8"))
-    for name, data in _figures(config, df, result).items():
-        atomic_write_bytes(out / name, data)
-    for name, data in curve_figures(pooled, budget.medium_per_hour).items():
-        atomic_write_bytes(out / name, data)
-    return df
+        config, df, result, provenance, pooled, budget, calibration, events).encode("utf-8"))
+    for figures in (summary, curves):
+        for name, data in figures.result().items():
+            atomic_write_bytes(out / name, data)
+    return df, pooled
+
+
+def _now(fn: Callable[..., Any], *args: Any) -> Future:
+    """``fn(*args)`` computed now, as a done future."""
+    done: Future = Future()
+    done.set_result(fn(*args))
+    return done
 
 
 def _table2_notes(all_tab: pd.DataFrame) -> list[str]:

@@ -8,14 +8,16 @@ can write results as they arrive (and a run that is killed keeps everything fini
 
 from __future__ import annotations
 
+import atexit
 import importlib
 import logging
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -84,6 +86,7 @@ def run_tasks(
     executor: ExecutorConfig,
     on_result: Callable[[int, R], None] | None = None,
     progress: str | None = None,
+    workers: Workers | None = None,
 ) -> list[R]:
     """``[fn(task) for task in tasks]``, on the configured executor, results in task order.
 
@@ -93,34 +96,114 @@ def run_tasks(
         executor: where to run.
         on_result: called as ``on_result(index, result)`` in this process as each task finishes.
         progress: label of the progress bar (None: no bar).
+        workers: already started :class:`Workers` of ``executor`` to run on (a command that
+            starts them before its own imports, or uses them again afterwards); None starts
+            and stops them here.
     """
-    results: list[Any] = [None] * len(tasks)
-    bar = tqdm(total=len(tasks), desc=progress, unit="trial", disable=progress is None)
+    if not tasks:
+        return []
+    if workers is not None:
+        return workers.map(fn, tasks, on_result=on_result, progress=progress)
+    with Workers(executor) as started:
+        return started.map(fn, tasks, on_result=on_result, progress=progress)
 
-    def _done(i: int, r: R) -> None:
-        results[i] = r
-        if on_result is not None:
-            on_result(i, r)
-        bar.update(1)
 
-    try:
-        if not tasks:
-            return []
-        if executor.scheduler is not None:
-            _run_dask(fn, tasks, executor, _done)
-        elif executor.workers == 1 or len(tasks) == 1:
-            for i, task in enumerate(tasks):
-                _done(i, fn(task))
-        else:
-            _run_pool(fn, tasks, executor.workers, _done)
-    finally:
-        bar.close()
-    return results
+class Workers:
+    """The processes of an :class:`ExecutorConfig`, started once for several calls::
+
+        with Workers(executor, preload=("scenarios.benchmark",)) as workers:
+            ...                                     # this process imports, plans
+            results = workers.map(fn, tasks)        # = run_tasks(fn, tasks, executor=...)
+            future = workers.submit(draw, data)     # one more call on a worker ...
+            ...                                     # ... while this process does its own part
+            future.result()
+
+    Entering spawns the ``workers - 1`` local processes at once (they import ``preload`` while
+    this process goes on) or connects to the Dask scheduler (:class:`SchedulerUnreachable` if
+    none answers); with one worker everything runs in this process. Leaving waits for what is
+    running and stops the local processes.
+    """
+
+    def __init__(self, executor: ExecutorConfig, preload: Sequence[str] = ()) -> None:
+        self.executor = executor
+        self.preload = tuple(preload)
+        self._pool: ProcessPoolExecutor | None = None
+        self._client = None
+        self._spawned = 0
+
+    def __enter__(self) -> Workers:
+        if self.executor.scheduler is not None:
+            self._client = _connect(self.executor)
+        elif self.executor.workers > 1:
+            # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on
+            # every OS.
+            self._spawned = self.executor.workers - 1
+            self._pool = ProcessPoolExecutor(
+                max_workers=self._spawned, mp_context=multiprocessing.get_context("spawn"),
+                initializer=_start_worker, initargs=(os.getpid(), self.preload))
+            for _ in range(self._spawned):  # a process starts when a call is submitted
+                self._pool.submit(_import_module, "scenarios.executors")
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+    @property
+    def local_processes(self) -> int:
+        """Processes of this machine that take calls: this one and the spawned ones (1 on
+        Dask, whose calls run on the cluster)."""
+        return 1 + self._spawned
+
+    def map(self, fn: Callable[[T], R], tasks: Sequence[T], *,
+            on_result: Callable[[int, R], None] | None = None,
+            progress: str | None = None) -> list[R]:
+        """:func:`run_tasks` on these workers."""
+        results: list[Any] = [None] * len(tasks)
+        bar = tqdm(total=len(tasks), desc=progress, unit="trial", disable=progress is None)
+
+        def _done(i: int, r: R) -> None:
+            results[i] = r
+            if on_result is not None:
+                on_result(i, r)
+            bar.update(1)
+
+        try:
+            if not tasks:
+                return []
+            if self._client is not None:
+                _run_dask(fn, tasks, self._client, _done)
+            elif self._pool is None or len(tasks) == 1:
+                for i, task in enumerate(tasks):
+                    _done(i, fn(task))
+            else:
+                _run_pool(fn, tasks, self._pool, min(self._spawned, len(tasks) - 1), _done)
+        finally:
+            bar.close()
+        return results
+
+    def submit(self, fn: Callable[..., R], *args: Any) -> Future:
+        """``fn(*args)`` on a spawned or Dask worker (its ``.result()``), or here and now with
+        one worker; ``fn`` and ``args`` picklable."""
+        if self._client is not None:
+            return self._client.submit(fn, *args, pure=False)
+        if self._pool is not None:
+            return self._pool.submit(fn, *args)
+        done: Future = Future()
+        try:
+            done.set_result(fn(*args))
+        except Exception as exc:  # raised by .result(), as from a worker
+            done.set_exception(exc)
+        return done
 
 
 def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
-    """Pool initializer: end this worker when its parent is gone (a killed run leaves no
-    orphaned workers behind waiting for tasks forever)."""
+    """End this worker when its parent is gone (a killed run leaves no orphaned workers behind
+    waiting for tasks forever)."""
 
     def watch() -> None:
         while True:
@@ -131,20 +214,44 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _skip_teardown() -> None:
+    """A spawned worker's last exit handler (registered first, so run after the handlers of
+    everything it imported): its standard streams flushed, the process ends without Python's
+    teardown of its modules (MuJoCo, numba, pandas: about 0.5 s in which the parent waits to
+    join it). The pool has already collected every result, and reads no exit code."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # closed or replaced
+            pass
+    os._exit(0)
+
+
+def _start_worker(parent_pid: int, preload: tuple[str, ...] = ()) -> None:
+    """Pool initializer: :func:`_exit_with_parent`, then import ``preload`` (the modules the
+    calls will need, while the parent still imports and plans). An import that fails is left
+    to the call that needs it, which reports it."""
+    _exit_with_parent(parent_pid)
+    atexit.register(_skip_teardown)
+    for name in preload:
+        try:
+            importlib.import_module(name)
+        except Exception:  # reported by the task that imports it
+            log.debug("preload of %s failed", name, exc_info=True)
+
+
 def _import_module(name: str) -> None:
     """Worker start-up probe: import ``name`` (the task function's module)."""
     importlib.import_module(name)
 
 
-def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None:
-    """``workers`` processes work: this one (already started and warm) and ``workers - 1``
-    spawned ones. A task is handed out when a process is free (a spawned worker's next task is
-    submitted the moment its last one finishes), so the spawned workers' start-up (imports,
-    compiled-code cache) overlaps this process's first tasks instead of delaying them, and no
-    task waits in a queue behind a busy process at the end."""
-    # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on every OS.
-    ctx = multiprocessing.get_context("spawn")
-    spawned = min(workers, len(tasks)) - 1
+def _run_pool(fn, tasks, pool: ProcessPoolExecutor, spawned: int,
+              done: Callable[[int, Any], None]) -> None:
+    """This process and the ``spawned`` processes of ``pool`` work. A task is handed out when a
+    process is free (a spawned worker's next task is submitted the moment its last one
+    finishes), so the spawned workers' start-up (imports, compiled-code cache) overlaps this
+    process's first tasks instead of delaying them, and no task waits in a queue behind a busy
+    process at the end."""
     todo = iter(enumerate(tasks))
     lock = threading.Lock()  # ``todo`` and ``futures`` are shared with the pool's thread
     futures: dict[Any, int] = {}
@@ -154,84 +261,82 @@ def _run_pool(fn, tasks, workers: int, done: Callable[[int, Any], None]) -> None
         with lock:
             return None if failed else next(todo, None)
 
-    with ProcessPoolExecutor(max_workers=spawned, mp_context=ctx,
-                             initializer=_exit_with_parent,
-                             initargs=(os.getpid(),)) as pool:
-
-        def submit_next(finished=None) -> None:
-            if finished is not None and finished.exception() is not None:
-                with lock:
-                    failed.append(finished.exception())
-            item = take()
-            if item is None:
-                return
-            try:
-                fut = pool.submit(fn, item[1])
-            except (RuntimeError, BrokenProcessPool) as exc:  # shutting down after a failure
-                with lock:
-                    failed.append(exc)
-                return
+    def submit_next(finished=None) -> None:
+        if finished is not None and finished.exception() is not None:
             with lock:
-                futures[fut] = item[0]
-            fut.add_done_callback(submit_next)
-
-        def collect(block: bool) -> None:
-            with lock:
-                current = list(futures)
-            finished = [f for f in current if f.done()] if not block else \
-                wait(current, return_when=FIRST_COMPLETED)[0]
-            for fut in sorted(finished, key=futures.__getitem__):
-                with lock:
-                    i = futures.pop(fut)
-                done(i, fut.result())
-
-        def start_chain(probe) -> None:
-            # a worker's first task is handed out once it has imported ``fn``'s module, so that
-            # no task waits on a worker's start-up while this process could have done it
-            if probe.exception() is not None:
-                with lock:
-                    failed.append(probe.exception())
-                return
-            submit_next()
-
+                failed.append(finished.exception())
+        item = take()
+        if item is None:
+            return
         try:
-            for _ in range(spawned):
-                pool.submit(_import_module, fn.__module__).add_done_callback(start_chain)
-            while (item := take()) is not None:  # this process takes the next task when free
-                done(item[0], fn(item[1]))
-                collect(block=False)
-            while True:
-                with lock:
-                    if not futures:
-                        break
-                collect(block=True)
-            if failed:  # a worker could not start (e.g. import ``fn``'s module)
-                raise failed[0]
-        except BaseException as exc:
-            with lock:  # hand out nothing more; the pool finishes what is running
+            fut = pool.submit(fn, item[1])
+        except (RuntimeError, BrokenProcessPool) as exc:  # shutting down after a failure
+            with lock:
                 failed.append(exc)
-            raise
+            return
+        with lock:
+            futures[fut] = item[0]
+        fut.add_done_callback(submit_next)
 
+    def collect(block: bool) -> None:
+        with lock:
+            current = list(futures)
+        finished = [f for f in current if f.done()] if not block else \
+            wait(current, return_when=FIRST_COMPLETED)[0]
+        for fut in sorted(finished, key=futures.__getitem__):
+            with lock:
+                i = futures.pop(fut)
+            done(i, fut.result())
 
-def _run_dask(fn, tasks, executor: ExecutorConfig, done: Callable[[int, Any], None]) -> None:
+    def start_chain(probe) -> None:
+        # a worker's first task is handed out once it has imported ``fn``'s module, so that
+        # no task waits on a worker's start-up while this process could have done it
+        if probe.exception() is not None:
+            with lock:
+                failed.append(probe.exception())
+            return
+        submit_next()
+
     try:
-        from distributed import Client, as_completed
+        for _ in range(spawned):
+            pool.submit(_import_module, fn.__module__).add_done_callback(start_chain)
+        while (item := take()) is not None:  # this process takes the next task when free
+            done(item[0], fn(item[1]))
+            collect(block=False)
+        while True:
+            with lock:
+                if not futures:
+                    break
+            collect(block=True)
+        if failed:  # a worker could not start (e.g. import ``fn``'s module)
+            raise failed[0]
+    except BaseException as exc:
+        with lock:  # hand out nothing more; the pool finishes what is running
+            failed.append(exc)
+        raise
+
+
+def _connect(executor: ExecutorConfig):
+    """A ``distributed.Client`` of ``executor.scheduler``, or :class:`SchedulerUnreachable`."""
+    try:
+        from distributed import Client
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise SchedulerUnreachable(
             "--scheduler needs dask.distributed: pip install 'psm-testbed[cluster]'"
         ) from exc
     try:
-        client = Client(executor.scheduler, timeout=f"{executor.connect_timeout_s}s")
+        return Client(executor.scheduler, timeout=f"{executor.connect_timeout_s}s")
     except (OSError, TimeoutError) as exc:
         raise SchedulerUnreachable(
             f"--scheduler {executor.scheduler}: no Dask scheduler answered within "
             f"{executor.connect_timeout_s:g} s ({exc})"
         ) from exc
-    try:
-        futures = client.map(fn, list(tasks), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        for fut in as_completed(futures):
-            done(index[fut.key], fut.result())
-    finally:
-        client.close()
 
+
+def _run_dask(fn, tasks, client, done: Callable[[int, Any], None]) -> None:
+    from distributed import as_completed
+
+    futures = client.map(fn, list(tasks), pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    for fut in as_completed(futures):
+        done(index[fut.key], fut.result())

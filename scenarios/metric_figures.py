@@ -8,6 +8,7 @@ published or calibrated threshold) is marked on it.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 
 import numpy as np
@@ -33,6 +34,14 @@ def _thin(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return x, y
     idx = np.unique(np.r_[np.linspace(0, x.size - 1, MAX_POINTS).astype(int), x.size - 1])
     return x[idx], y[idx]
+
+
+def figure_curves(pooled: dict[str, dict[str, PooledScore]]
+                  ) -> dict[str, dict[str, PooledScore]]:
+    """``pooled`` with each ROC curve thinned as :func:`curve_figures` draws it (what the
+    figures need, small enough to hand to another process; the same figures)."""
+    return {det: {q: dataclasses.replace(p, roc=None if p.roc is None else _thin(*p.roc))
+                  for q, p in per_q.items()} for det, per_q in pooled.items()}
 
 
 def curve_figures(pooled: dict[str, dict[str, PooledScore]], budget: float,
