@@ -30,7 +30,7 @@ from scenarios.evaluation import (
 )
 from scenarios.metric_figures import curve_figures, figure_curves
 from scenarios.pooling import event_table, pooled_metrics, results_frame, success_table
-from scenarios.report_tables import figure_png, mean_se_cell, number, table_head
+from scenarios.report_tables import figure_png, fixed_margins, mean_se_cell, number, table_head
 from scenarios.spec import PSM_DETECTOR
 from sim.motions import SPEEDS
 
@@ -288,7 +288,8 @@ def summary_figures(config: Any, df: pd.DataFrame, events: pd.DataFrame) -> dict
 
     png = figure_png
     # (a, c) Table II analogue
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fixed_margins(fig, left=0.6, right=0.1, bottom=0.55, top=0.3, wspace=0.2)
     width = 0.8 / len(detectors)
     x = np.arange(len(speeds))
     for ax, q in zip(axes, CONSTRAINTS, strict=True):
@@ -309,7 +310,8 @@ def summary_figures(config: Any, df: pd.DataFrame, events: pd.DataFrame) -> dict
 
     # (b) per participant (PSM, with always_safe as reference)
     parts = list(dict.fromkeys(df["participant"]))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fixed_margins(fig, left=0.6, right=0.1, bottom=0.35, top=0.3, wspace=0.2)
     ptab = success_table(df[df.detector == PSM_DETECTOR], "participant")
     btab = success_table(df[df.detector == "always_safe"], "participant")
     xp = np.arange(len(parts))
@@ -328,7 +330,8 @@ def summary_figures(config: Any, df: pd.DataFrame, events: pd.DataFrame) -> dict
 
     # (d) event detection per kind
     ev = events
-    fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fixed_margins(fig, left=0.6, right=0.1, bottom=0.35, top=0.3)
     kinds = list(dict.fromkeys(ev["kind"])) if len(ev) else []
     xk = np.arange(len(kinds))
     for k, det in enumerate(detectors):

@@ -14,6 +14,7 @@ import io
 import numpy as np
 
 from scenarios.evaluation import CALIBRATED_SUFFIX, CONSTRAINTS, PooledScore
+from scenarios.report_tables import fixed_margins
 
 TITLES = {"orientation": "orientation", "velocity": "angular velocity"}
 MAX_POINTS = 2000
@@ -65,16 +66,22 @@ def curve_figures(pooled: dict[str, dict[str, PooledScore]], budget: float,
         return ", ".join(f"{sym} " + ("n/a" if x is None else f"{x:.2f}")
                          for sym, x in zip(("θ", "ω"), v, strict=True))
 
+    legend_rows = (len(bases) + 1) // 2
+
     def figure(title: str):
-        height = 4.2 + 0.22 * ((len(bases) + 1) // 2)
-        fig, axes = plt.subplots(1, 2, figsize=(11, height), layout="constrained",
-                                 sharey=True)
-        fig.suptitle(title, fontsize=10)
+        height = 4.2 + 0.22 * legend_rows
+        fig, axes = plt.subplots(1, 2, figsize=(11, height), sharey=True)
+        fig.suptitle(title, fontsize=10, y=1 - 0.06 / height, va="top")
+        # margins in inches: tick labels and axis label; two title lines and the axes' titles;
+        # below, the legend's rows
+        fixed_margins(fig, left=0.55, right=0.15, bottom=0.62 + 0.16 * legend_rows,
+                      top=0.75, wspace=0.35)
         return fig, axes
 
     def legend(fig, axes) -> None:
         handles, labels = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7)
+        fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=2,
+                   fontsize=7)
 
     figs: dict[str, bytes] = {}
     fig, axes = figure("Frame ROC of each score against the twin labels\n"

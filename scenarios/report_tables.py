@@ -34,3 +34,15 @@ def figure_png(fig, dpi: int = 110) -> bytes:
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return buf.getvalue()
+
+
+def fixed_margins(fig, *, left: float, right: float, bottom: float, top: float,
+                  wspace: float = 0.0) -> None:
+    """Place ``fig``'s subplots with margins in inches (``left``, ``right``, ``bottom``,
+    ``top``; ``wspace`` between columns): a fixed layout, instead of a layout engine that
+    measures every label on each draw (several times the cost of drawing these figures)."""
+    width, height = fig.get_size_inches()
+    columns = max(1, fig.axes[0].get_subplotspec().get_gridspec().ncols) if fig.axes else 1
+    axis_width = (width - left - right - wspace * (columns - 1)) / columns
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                        top=1 - top / height, wspace=wspace / axis_width)
