@@ -94,10 +94,10 @@ DEFAULT_TRIALS: int = 10
 """Trials per participant and speed (each run clean and perturbed) of the default benchmark."""
 
 QUICK_TRIALS: int = 1
-WORKER_PRELOAD: tuple[str, ...] = ("scenarios.benchmark", "scenarios.benchmark_report",
-                                   "matplotlib.pyplot")
-"""Modules a benchmark worker imports as it starts (its pairs, then the figures it may draw),
-while the calling process still imports and plans."""
+WORKER_PRELOAD: tuple[str, ...] = ("scenarios.benchmark", "scenarios.benchmark_report")
+"""Modules a benchmark worker imports as it starts, while the calling process still imports
+and plans (Matplotlib is left to the figures at the end, drawn while the calling process pools
+the evidence)."""
 DETECTORS: tuple[str, ...] = (PSM_DETECTOR, *SCORED_BASELINES)
 
 

@@ -134,6 +134,8 @@ class Workers:
     def __enter__(self) -> Workers:
         if self.executor.scheduler is not None:
             self._client = _connect(self.executor)
+            if self.preload:  # every worker imports them now, while this process goes on
+                self._client.run(_preload, self.preload, wait=False)
         elif self.executor.workers > 1:
             # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on
             # every OS.
@@ -233,10 +235,16 @@ def _start_worker(parent_pid: int, preload: tuple[str, ...] = ()) -> None:
     to the call that needs it, which reports it."""
     _exit_with_parent(parent_pid)
     atexit.register(_skip_teardown)
-    for name in preload:
+    _preload(preload)
+
+
+def _preload(modules: Sequence[str]) -> None:
+    """Import ``modules`` (a worker's start); one that fails is left to the call that needs
+    it, which reports it."""
+    for name in modules:
         try:
             importlib.import_module(name)
-        except Exception:  # reported by the task that imports it
+        except Exception:
             log.debug("preload of %s failed", name, exc_info=True)
 
 
@@ -338,5 +346,5 @@ def _run_dask(fn, tasks, client, done: Callable[[int, Any], None]) -> None:
 
     futures = client.map(fn, list(tasks), pure=False)
     index = {f.key: i for i, f in enumerate(futures)}
-    for fut in as_completed(futures):
-        done(index[fut.key], fut.result())
+    for fut, result in as_completed(futures, with_results=True):  # gathered as they finish
+        done(index[fut.key], result)
