@@ -129,13 +129,17 @@ class Workers:
         self.preload = tuple(preload)
         self._pool: ProcessPoolExecutor | None = None
         self._client = None
+        self._preloads: list = []  # the Dask preload calls, held until the end
         self._spawned = 0
 
     def __enter__(self) -> Workers:
         if self.executor.scheduler is not None:
             self._client = _connect(self.executor)
             if self.preload:  # every worker imports them now, while this process goes on
-                self._client.run(_preload, self.preload, wait=False)
+                self._preloads = [
+                    self._client.submit(_preload, self.preload, workers=[address],
+                                        allow_other_workers=False, pure=False)
+                    for address in self._client.scheduler_info()["workers"]]
         elif self.executor.workers > 1:
             # "spawn": workers start clean (no inherited MuJoCo/OpenGL/numba state), same on
             # every OS.
@@ -152,6 +156,7 @@ class Workers:
             self._pool.shutdown(wait=True)
             self._pool = None
         if self._client is not None:
+            self._preloads = []
             self._client.close()
             self._client = None
 

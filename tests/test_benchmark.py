@@ -159,3 +159,14 @@ def test_table_i_flags_from_the_continuous_score_equal_the_psm_levels():
     assert (scored == scored2).all()
     for q in CONSTRAINTS:
         assert (detectors[0].flags()[q] == levels[q]).all()
+
+
+def test_two_workers_write_the_same_bytes_as_one(tiny, tmp_path):
+    # with 2 workers the trials are shared and the figures drawn by the spawned worker
+    out = tmp_path / "two"
+    assert main(["--participants", "p1", "--speeds", "fast", "--trials", "1", "--workers", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    names = sorted(p.name for p in tiny.iterdir() if p.is_file())
+    assert names == sorted(p.name for p in out.iterdir() if p.is_file())
+    for name in names:
+        assert (tiny / name).read_bytes() == (out / name).read_bytes(), name
