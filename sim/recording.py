@@ -18,6 +18,7 @@ prefixed ``waist_``, see :func:`record`.
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import os
 from collections.abc import Callable
@@ -60,6 +61,7 @@ class Recording:
     metadata: dict
 
 
+@functools.cache  # one installation per process; the metadata look-up costs ~0.4 ms
 def package_version() -> str:
     try:
         return importlib.metadata.version("psm-testbed")
