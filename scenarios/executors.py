@@ -50,6 +50,35 @@ def worker_count(workers: int, scheduler: str | None = None, option: str = "--wo
     return workers
 
 
+DASK_WORKER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                                            "OPENBLAS_NUM_THREADS": 1},
+}
+"""Dask settings for clusters that run trials (:func:`local_cluster`; set them in your own
+cluster's Dask configuration): the workers' statistical profiler off (it samples the running
+task's Python stack every 10 ms and cost 20-30 % of a trial pair's CPU time here), the event
+loop's diagnostics (tick, system and memory monitors) at 1-5 s instead of 20-500 ms, and no
+``MALLOC_TRIM_THRESHOLD_`` (Dask's default 65536 returns freed memory to the system at once, so
+each trial's arrays are faulted in again). Together a Dask worker then spends about the CPU
+time of a pool worker on a pair (docs/performance.md)."""
+
+
+def local_cluster(n_workers: int = 2, **kwargs: Any):
+    """A ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes with
+    :data:`DASK_WORKER_CONFIG` and no dashboard (``kwargs`` passed on); close it (a context
+    manager)."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(DASK_WORKER_CONFIG):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, **kwargs)
+
+
 T = TypeVar("T")
 R = TypeVar("R")
 

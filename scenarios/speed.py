@@ -255,7 +255,8 @@ def env_rates(participant: str, speed: str, *, seed: int = 0) -> dict[str, EnvRa
 def benchmark_child(trials: int, mode: str) -> None:
     """In a fresh process: time ``scenarios.benchmark.run_benchmark`` of every participant and
     speed, ``trials`` each, with ``mode`` ``"1"`` or ``"2"`` workers or ``"dask"`` (a
-    ``LocalCluster`` of 2 single-threaded worker processes, started before the timing); print
+    ``LocalCluster`` of 2 single-threaded worker processes, ``scenarios.executors.local_cluster``,
+    started before the timing); print
     one JSON line (``seconds``; for Dask also ``cluster_start`` and ``dask_memory``)."""
     import json
 
@@ -265,11 +266,12 @@ def benchmark_child(trials: int, mode: str) -> None:
     config = BenchmarkConfig(trials=trials)
     report: dict = {}
     if mode == "dask":
-        from distributed import Client, LocalCluster
+        from distributed import Client
+
+        from scenarios.executors import local_cluster
 
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster:
+        with local_cluster(2) as cluster:  # with the Dask settings for trials
             report["cluster_start"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             run_benchmark(config, ExecutorConfig(scheduler=cluster.scheduler_address),

@@ -20,10 +20,10 @@ def test_serial_and_pool_agree_and_keep_task_order():
 
 
 def test_dask_local_cluster_agrees():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster:
+    pytest.importorskip("distributed")
+    from scenarios.executors import local_cluster
+
+    with local_cluster(2) as cluster:
         out = run_tasks(
             math.factorial, TASKS, executor=ExecutorConfig(scheduler=cluster.scheduler_address)
         )
