@@ -365,7 +365,7 @@ def write_outputs(out: Path, config: Any, result: Any,
     budget = budget or FalseAlarmBudget()
     df = results_frame(result.scores)
     events = event_table(result.scores, result.twin_events)
-    submit = workers.submit if workers is not None and workers.local_processes > 1 else _now
+    submit = workers.submit if workers is not None and workers.elsewhere else _now
     summary = submit(summary_figures, config, df, events)
     if callable(pooled):
         pooled = pooled()

@@ -190,10 +190,10 @@ class Workers:
             self._client = None
 
     @property
-    def local_processes(self) -> int:
-        """Processes of this machine that take calls: this one and the spawned ones (1 on
-        Dask, whose calls run on the cluster)."""
-        return 1 + self._spawned
+    def elsewhere(self) -> bool:
+        """Whether :meth:`submit` runs its call in another process (a spawned or Dask worker),
+        so that this process can work meanwhile."""
+        return self._pool is not None or self._client is not None
 
     def map(self, fn: Callable[[T], R], tasks: Sequence[T], *,
             on_result: Callable[[int, R], None] | None = None,

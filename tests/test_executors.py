@@ -51,7 +51,7 @@ def test_workers_serve_several_calls_and_submit():
 
     # a preload that cannot be imported is left to the calls (none needs it here)
     with Workers(ExecutorConfig(workers=2), preload=("json", "no_such_module_xyz")) as w:
-        assert w.local_processes == 2
+        assert w.elsewhere
         assert w.map(math.factorial, TASKS) == EXPECTED
         assert run_tasks(math.factorial, TASKS[:5], executor=ExecutorConfig(workers=2),
                          workers=w) == EXPECTED[:5]
@@ -64,7 +64,7 @@ def test_one_worker_runs_submitted_calls_here():
     from scenarios.executors import Workers
 
     with Workers(ExecutorConfig(workers=1)) as w:
-        assert w.local_processes == 1
+        assert not w.elsewhere
         assert w.map(math.factorial, TASKS) == EXPECTED
         assert w.submit(math.factorial, 5).result() == 120
         with pytest.raises(ValueError, match="bad task 4"):
@@ -80,6 +80,6 @@ def test_dask_workers_preload_and_submit():
     ) as cluster:
         cfg = ExecutorConfig(scheduler=cluster.scheduler_address)
         with Workers(cfg, preload=("json",)) as w:
-            assert w.local_processes == 1
+            assert w.elsewhere
             assert w.map(math.factorial, TASKS) == EXPECTED
             assert w.submit(math.factorial, 4).result() == 24
