@@ -31,6 +31,7 @@ import functools
 import hashlib
 import json
 import math
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -448,10 +449,12 @@ def _check_map_unchanged(spec: TrialSpec) -> None:
 
 @functools.lru_cache(maxsize=16)
 def _batch_psm(rate_hz: float, params: PSMParams, orientation: OrientationConfig, ref: MapRef,
-               map_sha256: str):
-    """A PSM of these settings for :func:`judge`, built once per process and setting: ``PSM.run``
+               map_sha256: str, thread: int):
+    """A PSM of these settings for :func:`judge`, built once per thread and setting: ``PSM.run``
     starts every recording from a fresh state, so one object serves every trial of a
-    participant (``map_sha256`` in the key: a changed map file is a new PSM)."""
+    participant (``map_sha256`` in the key: a changed map file is a new PSM; ``thread``, the
+    caller's ``threading.get_ident()``: a PSM holds its state, so threads of one process, e.g.
+    a Dask worker's, never share one)."""
     from psm.factory import build_psm
     from psm.probability_map import load_map
 
@@ -480,7 +483,8 @@ def judge(spec: TrialSpec, recording: Recording, stage=None
     spec = spec.resolve()
     _check_map_unchanged(spec)
     r = spec.resolved
-    psm = _batch_psm(r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256)
+    psm = _batch_psm(r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256,
+                     threading.get_ident())
     psm_frame = psm.run(recording.frame)
     if stage is not None:
         stage("score")

@@ -174,3 +174,21 @@ def test_a_sweep_variant_is_a_set_of_spec_overrides():
     assert (spec.psm.params.horizon, spec.psm.params.eps_omega) == (4, 0.05)
     assert spec.sensor.rate_hz == 25.0 and spec.sensor.site == "chest"
     assert spec == TrialSpec().with_overrides(v.overrides())
+
+
+def test_judging_threads_do_not_share_a_psm():
+    # judge() keeps one PSM per setting and thread: a PSM holds its state while it runs
+    import threading
+
+    from scenarios.spec import _batch_psm
+
+    spec = TrialSpec(key=TrialKey("p1", "fast", 0, 0, False)).resolve()
+    r = spec.resolved
+    args = (r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256)
+    here = _batch_psm(*args, threading.get_ident())
+    assert _batch_psm(*args, threading.get_ident()) is here
+    other = []
+    t = threading.Thread(target=lambda: other.append(_batch_psm(*args, threading.get_ident())))
+    t.start()
+    t.join()
+    assert other[0] is not here
