@@ -8,11 +8,13 @@ published or calibrated threshold) is marked on it.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 
 import numpy as np
 
 from scenarios.evaluation import CALIBRATED_SUFFIX, CONSTRAINTS, PooledScore
+from scenarios.report_tables import fixed_margins
 
 TITLES = {"orientation": "orientation", "velocity": "angular velocity"}
 MAX_POINTS = 2000
@@ -33,6 +35,14 @@ def _thin(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return x, y
     idx = np.unique(np.r_[np.linspace(0, x.size - 1, MAX_POINTS).astype(int), x.size - 1])
     return x[idx], y[idx]
+
+
+def figure_curves(pooled: dict[str, dict[str, PooledScore]]
+                  ) -> dict[str, dict[str, PooledScore]]:
+    """``pooled`` with each ROC curve thinned as :func:`curve_figures` draws it (what the
+    figures need, small enough to hand to another process; the same figures)."""
+    return {det: {q: dataclasses.replace(p, roc=None if p.roc is None else _thin(*p.roc))
+                  for q, p in per_q.items()} for det, per_q in pooled.items()}
 
 
 def curve_figures(pooled: dict[str, dict[str, PooledScore]], budget: float,
@@ -56,16 +66,22 @@ def curve_figures(pooled: dict[str, dict[str, PooledScore]], budget: float,
         return ", ".join(f"{sym} " + ("n/a" if x is None else f"{x:.2f}")
                          for sym, x in zip(("θ", "ω"), v, strict=True))
 
+    legend_rows = (len(bases) + 1) // 2
+
     def figure(title: str):
-        height = 4.2 + 0.22 * ((len(bases) + 1) // 2)
-        fig, axes = plt.subplots(1, 2, figsize=(11, height), layout="constrained",
-                                 sharey=True)
-        fig.suptitle(title, fontsize=10)
+        height = 4.2 + 0.22 * legend_rows
+        fig, axes = plt.subplots(1, 2, figsize=(11, height), sharey=True)
+        fig.suptitle(title, fontsize=10, y=1 - 0.06 / height, va="top")
+        # margins in inches: tick labels and axis label; two title lines and the axes' titles;
+        # below, the legend's rows
+        fixed_margins(fig, left=0.55, right=0.15, bottom=0.62 + 0.16 * legend_rows,
+                      top=0.75, wspace=0.35)
         return fig, axes
 
     def legend(fig, axes) -> None:
         handles, labels = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7)
+        fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=2,
+                   fontsize=7)
 
     figs: dict[str, bytes] = {}
     fig, axes = figure("Frame ROC of each score against the twin labels\n"
