@@ -4,6 +4,8 @@ and the largest tilt change within a window. Pure array functions (t in s, acc i
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .metrics import trailing_max_between
@@ -26,17 +28,31 @@ def gravity_direction(t: np.ndarray, acc: np.ndarray, cutoff_hz: float) -> np.nd
     """(N, 3) unit vectors: the accelerometer low-passed (causal Butterworth order 2 at
     ``cutoff_hz``, designed for the median sampling interval, started at rest on the first
     sample), normalised: the direction of gravity in the sensor frame while moving slowly."""
-    from scipy.signal import butter, sosfilt, sosfilt_zi  # on use: keeps --help fast
+    from scipy.signal import sosfilt  # on use: keeps --help fast
 
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
     nyquist = 0.5 / dt
-    sos = butter(2, min(cutoff_hz / nyquist, 0.99), output="sos")
+    sos, unit_zi = _lowpass_design(min(cutoff_hz / nyquist, 0.99))
     if acc.shape[0] == 0:
         return acc
-    zi = sosfilt_zi(sos)[:, :, None] * acc[0][None, None, :]  # (sections, 2, 3): at rest
-    low, _ = sosfilt(sos, acc, axis=0, zi=zi)
+    zi = unit_zi[:, :, None] * acc[0][None, None, :]  # (sections, 2, 3): at rest
+    low, _ = sosfilt(sos.copy(), acc, axis=0, zi=zi)  # a writable copy: SciPy's buffer needs one
     norm = np.linalg.norm(low, axis=1, keepdims=True)
     return low / np.maximum(norm, 1e-9)
+
+
+@functools.lru_cache(maxsize=64)
+def _lowpass_design(wn: float) -> tuple[np.ndarray, np.ndarray]:
+    """(SOS, its unit-step initial state) of the order-2 Butterworth low-pass at ``wn`` (a
+    fraction of Nyquist), designed once per value (a benchmark designs the same few for every
+    trial); read-only, as they are shared."""
+    from scipy.signal import butter, sosfilt_zi
+
+    sos = butter(2, wn, output="sos")
+    zi = sosfilt_zi(sos)
+    sos.flags.writeable = False
+    zi.flags.writeable = False
+    return sos, zi
 
 
 def tilt_change(t: np.ndarray, acc: np.ndarray, *, window_s: float = TILT_WINDOW_S,
