@@ -199,7 +199,9 @@ def roc_auc_and_curve(score: np.ndarray, positive: np.ndarray
         return None, None
     if not np.isfinite(s).all():
         raise ValueError("score must be finite")
-    order = np.argsort(s, kind="stable")
+    # any sort order will do: the ranks are averaged and the counts taken per tie group, so
+    # the order inside a group changes no bit (the default sort is ~4x faster than "stable")
+    order = np.argsort(s)
     s_sorted, y_sorted = s[order], y[order]
     start = np.flatnonzero(np.r_[True, s_sorted[1:] != s_sorted[:-1]])  # each tie group's
     end = np.r_[start[1:], s.size]                                      # [start, end)
