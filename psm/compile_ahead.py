@@ -38,29 +38,22 @@ WAIT_TIMEOUT_S = 120.0
 core; then the parent stops waiting and compiles itself)."""
 
 
-def _one_sample_arguments(psm: PSM) -> tuple:
-    """The arguments of ``psm_run_kernel`` for one first sample of ``psm``'s set-up, of exactly
-    the types :meth:`psm.model.PSM.run` passes (what numba compiles for): upright, at rest."""
+def kernel_argument_types(psm: PSM) -> tuple:
+    """numba's types of ``psm_run_kernel``'s arguments for ``psm``'s set-up, as
+    :meth:`psm.model.PSM.run` passes them (what numba compiles for): two set-ups with equal
+    types run the same compiled code (the values do not matter)."""
     import numpy as np
+    from numba import typeof
 
     from psm.kernel import N_OUT
 
-    quats = np.array([[1.0, 0.0, 0.0, 0.0]])
-    rates = np.zeros((1, 3))
-    acc = np.array([[0.0, 0.0, psm.params.g]])
-    dts = np.array([1.0 / psm.rate_hz])
-    resets = np.ones(1, dtype=np.int64)  # a first sample: the pendulum is set, not integrated
-    state = np.zeros_like(psm.state.vector)
-    return (quats, rates, acc, dts, resets, psm._params, psm._pmap, psm._lowpass, psm._basis,
-            psm._weight, state, np.empty((1, N_OUT)), *psm._selectors)
+    def rows(width: int, dtype=float) -> np.ndarray:
+        return np.empty((1, width), dtype=dtype)
 
-
-def kernel_argument_types(psm: PSM) -> tuple:
-    """numba's types of ``psm_run_kernel``'s arguments for ``psm``'s set-up: two set-ups with
-    equal types run the same compiled code (the values do not matter)."""
-    from numba import typeof
-
-    return tuple(typeof(a) for a in _one_sample_arguments(psm))
+    per_sample = (rows(4), rows(3), rows(3), rows(1)[0], rows(1, np.int64)[0])  # q, ω, a, dt, reset
+    fixed = (psm._params, psm._pmap, psm._lowpass, psm._basis, psm._weight, psm.state.vector,
+             rows(N_OUT))
+    return tuple(typeof(a) for a in (*per_sample, *fixed, *psm._selectors))
 
 
 def default_argument_types() -> tuple:
