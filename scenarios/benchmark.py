@@ -386,18 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     return run_command(_main, argv, prog=COMMAND)
 
 
-def exit_now(code: int) -> None:
-    """End the command with ``code`` once its outputs are written and its workers joined:
-    logging and the standard streams flushed, without Python's teardown of the modules a run
-    loaded (MuJoCo, numba, pandas, Matplotlib: about 0.5-0.8 s after the last line)."""
-    import logging
-    import os
-
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    os._exit(code)
-
-
 if __name__ == "__main__":
-    exit_now(main())
+    from scenarios.executors import exit_without_teardown
+
+    exit_without_teardown(main())

@@ -250,17 +250,20 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def _skip_teardown() -> None:
-    """A spawned worker's last exit handler (registered first, so run after the handlers of
-    everything it imported): its standard streams flushed, the process ends without Python's
-    teardown of its modules (MuJoCo, numba, pandas: about 0.5 s in which the parent waits to
-    join it). The pool has already collected every result, and reads no exit code."""
+def exit_without_teardown(code: int = 0) -> None:
+    """End this process with ``code`` once its work is done: logging shut down and the standard
+    streams flushed, without Python's teardown of the modules it loaded (MuJoCo, numba, pandas,
+    Matplotlib: about 0.5-0.8 s after the last line, in which a parent waits to join a worker or
+    a user waits for the prompt). A spawned worker's last exit handler (registered first, so run
+    after the handlers of everything it imported: the pool has already collected every result
+    and reads no exit code), and how ``python -m scenarios.benchmark`` ends."""
+    logging.shutdown()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError, AttributeError):  # closed or replaced
             pass
-    os._exit(0)
+    os._exit(code)
 
 
 def _start_worker(parent_pid: int, preload: tuple[str, ...] = ()) -> None:
@@ -268,7 +271,7 @@ def _start_worker(parent_pid: int, preload: tuple[str, ...] = ()) -> None:
     calls will need, while the parent still imports and plans). An import that fails is left
     to the call that needs it, which reports it."""
     _exit_with_parent(parent_pid)
-    atexit.register(_skip_teardown)
+    atexit.register(exit_without_teardown)
     _preload(preload)
 
 
