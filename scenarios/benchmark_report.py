@@ -84,13 +84,16 @@ def table2_markdown(tab: pd.DataFrame, speeds: tuple[str, ...]) -> str:
     lines.append("| paper (Table II) | " + " | ".join(
         f"{PAPER_TABLE_II[q][s]:.1f}" for q in CONSTRAINTS for s in speeds) + " |")
     for det in tab["detector"].unique():
-        cells = []
-        for q in CONSTRAINTS:
-            for s in speeds:
-                r = tab[(tab.detector == det) & (tab.constraint == q) & (tab.speed == s)]
-                cells.append(mean_se_cell(r["mean"].iloc[0], r["se"].iloc[0]) if len(r) else "—")
+        cells = [_mean_se_of(tab, det, q, "speed", s) for q in CONSTRAINTS for s in speeds]
         lines.append(f"| {det} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _mean_se_of(tab: pd.DataFrame, det: str, q: str, column: str, value: str) -> str:
+    """The mean ± SE cell of detector ``det``, constraint ``q`` and ``column == value`` in
+    ``tab``, or a dash where ``tab`` has no such row."""
+    r = tab[(tab.detector == det) & (tab.constraint == q) & (tab[column] == value)]
+    return mean_se_cell(r["mean"].iloc[0], r["se"].iloc[0]) if len(r) else "—"
 
 
 def participant_markdown(tab: pd.DataFrame) -> str:
@@ -99,10 +102,7 @@ def participant_markdown(tab: pd.DataFrame) -> str:
     lines = table_head(head)
     for det in tab["detector"].unique():
         for q in CONSTRAINTS:
-            cells = []
-            for p in parts:
-                r = tab[(tab.detector == det) & (tab.constraint == q) & (tab.participant == p)]
-                cells.append(mean_se_cell(r["mean"].iloc[0], r["se"].iloc[0]) if len(r) else "—")
+            cells = [_mean_se_of(tab, det, q, "participant", p) for p in parts]
             lines.append(f"| {det} | {CONSTRAINT_TITLES[q]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
