@@ -731,7 +731,10 @@ class PerturbationHook:
         if abs(world.control_dt - self.control_dt) > 1e-12:
             raise ValueError(f"world.control_dt must be the hook's {self.control_dt} s; "
                              f"got {world.control_dt}")
-        k = world.interval
+        return self.disturbance_at(world.interval)
+
+    def disturbance_at(self, k: int) -> Disturbance | None:
+        """The disturbance of control interval ``k`` (``None`` where nothing acts)."""
         if k >= len(self._active) or not self._active[k]:
             return None
         wrench = np.concatenate([self._force[k], np.zeros(3)])

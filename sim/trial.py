@@ -230,17 +230,25 @@ class TrialRun:
 
     def run(self) -> None:
         """Step to the end of the script with no extra disturbance: in one call into MuJoCo
-        between the intervals in which a stumble acts, one interval at a time in them."""
+        between the intervals in which a stumble acts (``World.advance``), and one per stretch
+        of intervals in which it acts (``World.step_block``)."""
         world = self.world
-        active = (np.zeros(0, dtype=np.int64) if self.hook is None
-                  else np.flatnonzero(self.hook.active))
+        active = np.zeros(0, dtype=bool) if self.hook is None else self.hook.active
+        acting = np.flatnonzero(active)
+        quiet = np.flatnonzero(~active)
         while not world.done:
-            later = active[active >= world.interval]
+            later = acting[acting >= world.interval]
             quiet_until = int(later[0]) if later.size else world.n_intervals
             if quiet_until > world.interval:
                 world.advance(min(quiet_until, world.n_intervals) - world.interval)
-            else:
-                self.step()
+                continue
+            after = quiet[quiet > world.interval]
+            end = min(int(after[0]) if after.size else len(active), world.n_intervals)
+            disturbances = [self.hook.disturbance_at(k) for k in range(world.interval, end)]
+            if self.branch is None:
+                self.branch = world.interval
+                self._twin = world.fork()
+            world.step_block(disturbances)
 
     def twin_world(self) -> World | None:
         """The twin's world, advanced at least to the run's interval (it may be ahead: the twin

@@ -46,6 +46,7 @@ import functools
 import hashlib
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -256,6 +257,28 @@ def _wrench_only(disturbance: Disturbance) -> bool:
             and disturbance.ctrl_offset is NO_DISTURBANCE.ctrl_offset)
 
 
+def _ramp_fields(disturbance: Disturbance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :meth:`World.step` ramps from one interval to the next: pelvis shift, rotation vector
+    and reference offsets."""
+    return disturbance.pelvis_shift_w, disturbance.pelvis_rotvec_w, disturbance.ctrl_offset
+
+
+def _stacked_ramp_fields(disturbances: Sequence[Disturbance]
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_ramp_fields` of several intervals, each stacked (G, 1, ...) (one row per interval,
+    broadcast over its physics steps)."""
+    return tuple(np.stack(fields)[:, None, :] for fields in
+                 zip(*(_ramp_fields(x) for x in disturbances), strict=True))
+
+
+def _same_friction(a: Disturbance, b: Disturbance) -> bool:
+    """Whether two disturbances leave the feet the same friction (both the model's own, or
+    equal coefficients)."""
+    if a.foot_friction is None or b.foot_friction is None:
+        return a.foot_friction is None and b.foot_friction is None
+    return bool(np.array_equal(a.foot_friction, b.foot_friction))
+
+
 def rotvec_to_quat(rotvec: np.ndarray) -> np.ndarray:
     """(n, 4) unit quaternions (w, x, y, z) of rotation vectors ``rotvec`` (n, 3), rad."""
     angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
@@ -328,6 +351,9 @@ _SCRIPT_INPUTS = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCA
                      | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
 """What the script sets at every physics step (actuator references, pelvis target), in the order
 of ``mj_stateSize``'s layout: ctrl (nu), mocap_pos (3), mocap_quat (4)."""
+_DISTURBED_INPUTS = _SCRIPT_INPUTS | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+"""The script's inputs and the applied body wrenches (the thorax's is a disturbance's), in the
+order of ``mj_stateSize``'s layout: ctrl (nu), xfrc_applied (nbody x 6), mocap_pos, mocap_quat."""
 
 
 def settle(model: mujoco.MjModel, plan: MotionPlan) -> mujoco.MjData:
@@ -532,11 +558,7 @@ class World:
             # this (the product changes no component but a -0.0 one)
             pos, ctrl = pos + 0.0, ctrl + 0.0
         elif prev is not NO_DISTURBANCE or new is not NO_DISTURBANCE:
-            r = self._ramp[:, None]
-            pos = pos + prev.pelvis_shift_w + r * (new.pelvis_shift_w - prev.pelvis_shift_w)
-            rotvec = prev.pelvis_rotvec_w + r * (new.pelvis_rotvec_w - prev.pelvis_rotvec_w)
-            quat = quat_multiply(rotvec_to_quat(rotvec), quat)
-            ctrl = ctrl + prev.ctrl_offset + r * (new.ctrl_offset - prev.ctrl_offset)
+            ctrl, pos, quat = self._ramped(_ramp_fields(prev), _ramp_fields(new), ctrl, pos, quat)
         d_ctrl, d_pos, d_quat, d_sensors = self._views
         out = self._sensordata
         step = mujoco.mj_step
@@ -549,6 +571,70 @@ class World:
         self._disturbance = new
         self.interval += 1
         self._qpos[self.interval] = d.qpos
+
+    def _ramped(self, prev: tuple, new: tuple, ctrl: np.ndarray, pos: np.ndarray,
+                quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The physics steps' actuator references, pelvis target positions and orientations of
+        one interval (``ctrl`` (S, nu), ``pos`` (S, 3), ``quat`` (S, 4), S = ``substeps``) or of
+        G intervals (the same with a leading G) with the pelvis shift, rotation and reference
+        offsets of ``prev`` (the previous interval's) ramped linearly to ``new``'s: each a
+        :func:`_ramp_fields` tuple, of one disturbance or stacked (G, 1, ...) per interval (the
+        same arithmetic element by element, so one interval's values are the same either way)."""
+        r = self._ramp[:, None]
+        (prev_shift, prev_rotvec, prev_offset), (new_shift, new_rotvec, new_offset) = prev, new
+        pos = pos + prev_shift + r * (new_shift - prev_shift)
+        rotvec = prev_rotvec + r * (new_rotvec - prev_rotvec)
+        quat = quat_multiply(rotvec_to_quat(rotvec), quat)
+        ctrl = ctrl + prev_offset + r * (new_offset - prev_offset)
+        return ctrl, pos, quat
+
+    def step_block(self, disturbances: Sequence[Disturbance | None]) -> None:
+        """Advance ``len(disturbances)`` control intervals, interval ``k`` under
+        ``disturbances[k]``: bit for bit as many :meth:`step` calls, but the ramps of all of
+        them computed at once and the physics in one call into MuJoCo per stretch of equal foot
+        friction (``mujoco.rollout``, with the thorax wrench among each physics step's inputs).
+
+        Where :meth:`step` would take one of its shortcuts (an interval with nothing acting, or
+        with only a wrench acting, and none before), or after a MuJoCo warning (as
+        :meth:`advance`), the intervals are stepped one by one instead."""
+        news = [NO_DISTURBANCE if x is None else x for x in disturbances]
+        if len(news) > self.n_intervals - self.interval:
+            raise ValueError(f"{len(news)} disturbances for the "
+                             f"{self.n_intervals - self.interval} intervals left")
+        prevs = [self._disturbance, *news[:-1]]
+        if len(news) < 2 or any(_wrench_only(a) and _wrench_only(b)
+                                for a, b in zip(prevs, news, strict=True)):
+            for x in disturbances:
+                self.step(x)
+            return
+        S, d, p = self.substeps, self.data, self.plan
+        thorax_column = 6 * self._thorax
+        a = 0
+        while a < len(news):  # stretches of equal foot friction
+            b = a + 1
+            while b < len(news) and _same_friction(news[a], news[b]):
+                b += 1
+            group, first = news[a:b], news[a]
+            if first.foot_friction is not None or self._foot_friction is not self._base_friction:
+                self._set_foot_friction(self._base_friction if first.foot_friction is None
+                                        else first.foot_friction)
+            i0, i1 = self.interval * S, (self.interval + b - a) * S
+            ctrl, pos, quat = self._ramped(
+                _stacked_ramp_fields(prevs[a:b]), _stacked_ramp_fields(group),
+                p.ctrl[i0:i1].reshape(b - a, S, -1), p.pelvis_pos[i0:i1].reshape(b - a, S, 3),
+                p.pelvis_quat[i0:i1].reshape(b - a, S, 4))
+            xfrc = np.repeat(d.xfrc_applied.reshape(1, -1), i1 - i0, axis=0)
+            xfrc[:, thorax_column:thorax_column + 6] = np.repeat(
+                np.stack([x.wrench_w for x in group]), S, axis=0)
+            controls = np.concatenate([ctrl.reshape(i1 - i0, -1), xfrc, pos.reshape(-1, 3),
+                                       quat.reshape(-1, 4)], axis=1)
+            if self._roll(controls, _DISTURBED_INPUTS, b - a):
+                self._disturbance = group[-1]
+            else:
+                self._disturbance = prevs[a]
+                for x in group:
+                    self.step(x)
+            a = b
 
     def advance(self, intervals: int) -> None:
         """Advance ``intervals`` control intervals with nothing but the script acting, bit for bit
@@ -568,11 +654,24 @@ class World:
             intervals -= 1
         if not intervals:
             return
-        m, d = self.model, self.data
         if self._script is None:
             p, n = self.plan, self.n_intervals * self.substeps
             self._script = np.ascontiguousarray(np.concatenate(
                 [p.ctrl[:n], p.pelvis_pos[:n], p.pelvis_quat[:n]], axis=1), dtype=np.float64)
+        i0 = self.interval * self.substeps
+        if not self._roll(self._script[i0:i0 + intervals * self.substeps], _SCRIPT_INPUTS,
+                          intervals):
+            for _ in range(intervals):
+                self.step(None)
+
+    def _roll(self, controls: np.ndarray, control_spec: int, intervals: int) -> bool:
+        """Step ``intervals`` control intervals in one ``mujoco.rollout`` call, ``controls``
+        (intervals x substeps, size of ``control_spec``) the inputs of each physics step, the
+        sensor data written into the world's buffer. False if MuJoCo warned: then the state,
+        warm start and warning counts are put back as they were (``mujoco.rollout`` stops at
+        the first warning) for the caller to step the intervals one by one, so that the run
+        (and its warning counts) is exactly that of :meth:`step`."""
+        m, d = self.model, self.data
         if self._rollout is None:
             self._rollout = rollout.Rollout(nthread=0)
         i0 = self.interval * self.substeps
@@ -580,27 +679,23 @@ class World:
         start = np.empty((1, mujoco.mj_stateSize(m, _FULLPHYSICS)))
         mujoco.mj_getState(m, d, start[0], _FULLPHYSICS)
         warmstart = d.qacc_warmstart.copy()[None]
-        warnings = [int(w.number) for w in d.warning]
+        counts = d.warning.number  # a view of the warning counts (one array, not 7 structs)
+        warnings = counts.copy()
         states = np.empty((1, n, start.shape[1]))
-        self._rollout.rollout([m], [d], start, self._script[None, i0:i0 + n],
-                              control_spec=_SCRIPT_INPUTS, skip_checks=True, nstep=n,
-                              initial_warmstart=warmstart, state=states,
-                              sensordata=self._sensordata[None, i0:i0 + n])
-        if any(w.number for w in d.warning):
-            # Back to the start (state, warm start, warning counts) and step one by one.
+        self._rollout.rollout([m], [d], start, controls[None], control_spec=control_spec,
+                              skip_checks=True, nstep=n, initial_warmstart=warmstart,
+                              state=states, sensordata=self._sensordata[None, i0:i0 + n])
+        if counts.any():
             mujoco.mj_setState(m, d, start[0], _FULLPHYSICS)
             d.qacc_warmstart[:] = warmstart[0]
-            for w, number in zip(d.warning, warnings, strict=True):
-                w.number = number
-            for _ in range(intervals):
-                self.step(None)
-            return
-        for w, number in zip(d.warning, warnings, strict=True):
-            w.number = number  # rollout clears the counts; none were added
+            counts[:] = warnings
+            return False
+        counts[:] = warnings  # rollout clears the counts; none were added
         k = self.interval
         qpos = slice(1, 1 + m.nq)  # the full-physics state is (time, qpos, qvel, ...)
         self._qpos[k + 1:k + intervals + 1] = states[0, self.substeps - 1::self.substeps, qpos]
         self.interval += intervals
+        return True
 
     def _set_foot_friction(self, friction: np.ndarray) -> None:
         if friction is self._foot_friction:  # the common case: nothing slips, nothing changes
@@ -668,8 +763,5 @@ class World:
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far, by name (empty when there were none)."""
-        return {
-            mujoco.mjtWarning(i).name: int(w.number)
-            for i, w in enumerate(self.data.warning)
-            if w.number
-        }
+        return {mujoco.mjtWarning(i).name: int(n)
+                for i, n in enumerate(self.data.warning.number) if n}
