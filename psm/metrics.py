@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -185,29 +186,49 @@ def roc_auc(score: np.ndarray, positive: np.ndarray) -> float | None:
     return roc_auc_and_curve(s, y)[0]
 
 
-def roc_auc_and_curve(score: np.ndarray, positive: np.ndarray
+class ScoreSort(NamedTuple):
+    """One sort of a score's frames (:func:`score_sort`), shared by the ROC of every labelling
+    of the same frames (a baseline scores both constraints with one score)."""
+
+    order: np.ndarray  # (N,) frame indices by ascending score
+    start: np.ndarray  # (G,) each tie group's first position in ``order``
+    ranks: np.ndarray  # (N,) average 1-based rank at each position of ``order`` (ties share)
+
+
+def score_sort(score: np.ndarray) -> ScoreSort:
+    """The :class:`ScoreSort` of ``score`` (finite). Any sort order will do: the ranks are
+    averaged and the counts taken per tie group, so the order inside a group changes no bit of
+    :func:`roc_auc_and_curve` (the default sort is ~4x faster than "stable")."""
+    s = np.asarray(score, dtype=float)
+    if not np.isfinite(s).all():
+        raise ValueError("score must be finite")
+    order = np.argsort(s)
+    s_sorted = s[order]
+    start = np.flatnonzero(np.r_[True, s_sorted[1:] != s_sorted[:-1]])  # each tie group's
+    end = np.r_[start[1:], s.size]                                      # [start, end)
+    return ScoreSort(order, start, np.repeat(0.5 * (start + end + 1), end - start))
+
+
+def roc_auc_and_curve(score: np.ndarray, positive: np.ndarray, sort: ScoreSort | None = None
                       ) -> tuple[float | None, tuple[np.ndarray, np.ndarray] | None]:
     """(:func:`roc_auc`, :func:`roc_curve`) of the same frames from one sort of the scores;
     (None, None) when either class is empty. The same numbers bit for bit: the average ranks
-    are exact halves (whatever computes them), summed in frame order, and the curve's counts
-    are integers."""
+    are exact halves (whatever computes them) and so are their partial sums, in any order (below
+    2**52 / 2), and the curve's counts are integers. ``sort``: :func:`score_sort` of ``score`` if already made (for another
+    labelling of the same frames)."""
     _check_same_length(score=score, positive=positive)
     s = np.asarray(score, dtype=float)
     y = np.asarray(positive, dtype=bool)
     n_pos, n_neg = int(y.sum()), int((~y).sum())
     if n_pos == 0 or n_neg == 0:
         return None, None
-    if not np.isfinite(s).all():
-        raise ValueError("score must be finite")
-    # any sort order will do: the ranks are averaged and the counts taken per tie group, so
-    # the order inside a group changes no bit (the default sort is ~4x faster than "stable")
-    order = np.argsort(s)
-    s_sorted, y_sorted = s[order], y[order]
-    start = np.flatnonzero(np.r_[True, s_sorted[1:] != s_sorted[:-1]])  # each tie group's
-    end = np.r_[start[1:], s.size]                                      # [start, end)
-    ranks = np.empty(s.size)
-    ranks[order] = np.repeat(0.5 * (start + end + 1), end - start)  # average 1-based ranks
-    u = float(ranks[y].sum()) - n_pos * (n_pos + 1) / 2.0
+    if sort is None:
+        sort = score_sort(s)
+    elif sort.order.shape != s.shape:
+        raise ValueError(f"sort is of {sort.order.size} frames, score of {s.size}")
+    order, start, ranks = sort
+    y_sorted = y[order]
+    u = float(ranks[y_sorted].sum()) - n_pos * (n_pos + 1) / 2.0
     # flagging score >= the group's value, from the highest group down: the positives and
     # negatives at or above each group = all minus those below its start
     pos_below = np.r_[0, np.cumsum(y_sorted)][start]

@@ -66,7 +66,6 @@ from scenarios.cli import (
 )
 from scenarios.evaluation import (
     CALIBRATED_SUFFIX,
-    CONSTRAINTS,
     PSM_DETECTOR,
     Evidence,
     FalseAlarmBudget,
@@ -74,7 +73,7 @@ from scenarios.evaluation import (
     ScoredDetector,
     TrialScore,
     collect_evidence,
-    pool_evidence,
+    pool_detector,
     score_trial,
     stumble_windows,
 )
@@ -282,9 +281,7 @@ def threshold_free(result: BenchResult, budget: FalseAlarmBudget
         by_name.setdefault(e.detector, []).append(e)
     out: dict[str, dict[str, PooledScore]] = {}
     for name, (source, thresholds, low) in result.detectors.items():
-        out[name] = {q: pool_evidence(by_name[source], q, thresholds[q],
-                                      None if low is None else low[q], budget.medium_per_hour)
-                     for q in CONSTRAINTS}
+        out[name] = pool_detector(by_name[source], thresholds, low, budget.medium_per_hour)
     return out
 
 

@@ -37,6 +37,7 @@ import pandas as pd
 from psm.metrics import (
     DetectionCurve,
     FrameScores,
+    ScoreSort,
     detect_events,
     detection_curve,
     episode_intervals,
@@ -45,6 +46,7 @@ from psm.metrics import (
     frame_scores,
     pooled_rates,
     roc_auc_and_curve,
+    score_sort,
     window_peaks,
 )
 from scenarios.baselines import SCORED_BASELINES, BaselineConfig
@@ -400,7 +402,8 @@ def _concat(parts: list[np.ndarray]) -> np.ndarray:
 
 
 def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
-                  low_threshold: float | None, budget: float) -> PooledScore:
+                  low_threshold: float | None, budget: float, sort: ScoreSort | None = None
+                  ) -> PooledScore:
     """Pool one detector's :class:`Evidence` for ``constraint``.
 
     Frame metrics (AUC, and sensitivity / specificity at ``threshold``) over every scored frame
@@ -409,7 +412,8 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
     at ``threshold`` over every stumble (a stumble is detected by this constraint when its
     window's peak score exceeds the threshold), beside the twin's chance level; the detection
     curve as the threshold moves, read at ``budget`` false alarms per hour and integrated up to
-    it (``psm.metrics.DetectionCurve``).
+    it (``psm.metrics.DetectionCurve``). ``sort``: ``psm.metrics.score_sort`` of the pooled
+    score if already made (:func:`pool_detector`).
     """
     score = _concat([e.scores[constraint] for e in evidence])
     label = _concat([e.labels[constraint] for e in evidence]).astype(bool)
@@ -425,7 +429,7 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
     fa = float(episodes_at(lo, hi, [threshold])[0] / hours) if hours > 0 else None
     fa_low = (float(episodes_at(lo, hi, [low_threshold])[0] / hours)
               if hours > 0 and low_threshold is not None else None)
-    auc, roc = roc_auc_and_curve(score, label)
+    auc, roc = roc_auc_and_curve(score, label, sort)
     metrics = {
         "auc": auc, "threshold": float(threshold),
         "low_threshold": None if low_threshold is None else float(low_threshold),
@@ -448,6 +452,26 @@ def pool_evidence(evidence: list[Evidence], constraint: str, threshold: float,
     return PooledScore(metrics, curve, roc)
 
 
+def pool_detector(evidence: list[Evidence], thresholds: dict[str, float],
+                  low_thresholds: dict[str, float] | None, budget: float
+                  ) -> dict[str, PooledScore]:
+    """constraint -> :func:`pool_evidence` of one detector's ``evidence``; where constraints
+    share their score arrays (a baseline scores both with one score, and
+    :func:`collect_evidence` keeps it one array), the pooled score is sorted once for both
+    (the same numbers: ``psm.metrics.score_sort``)."""
+    keys = {q: tuple(id(e.scores[q]) for e in evidence) for q in CONSTRAINTS}
+    sorts: dict[tuple[int, ...], ScoreSort | None] = {}
+    for q, key in keys.items():
+        if key not in sorts and list(keys.values()).count(key) > 1:
+            pooled = _concat([e.scores[q] for e in evidence])
+            finite = pooled.size and np.isfinite(pooled).all()
+            sorts[key] = score_sort(pooled) if finite else None  # (else as pool_evidence does)
+    return {q: pool_evidence(evidence, q, thresholds[q],
+                             None if low_thresholds is None else low_thresholds[q], budget,
+                             sorts.get(keys[q]))
+            for q in CONSTRAINTS}
+
+
 def trial_threshold_free(frame: pd.DataFrame, metadata: dict,
                          detectors: list[ScoredDetector], scored: np.ndarray,
                          budget: FalseAlarmBudget | None = None) -> dict:
@@ -458,10 +482,8 @@ def trial_threshold_free(frame: pd.DataFrame, metadata: dict,
     out = {}
     for d in detectors:
         ev = [collect_evidence(frame, metadata, d, scored)]
-        out[d.name] = {q: pool_evidence(ev, q, d.thresholds[q],
-                                        None if d.low_thresholds is None
-                                        else d.low_thresholds[q], budget.medium_per_hour).metrics
-                       for q in CONSTRAINTS}
+        pooled = pool_detector(ev, d.thresholds, d.low_thresholds, budget.medium_per_hour)
+        out[d.name] = {q: pooled[q].metrics for q in CONSTRAINTS}
     return out
 
 
