@@ -212,10 +212,10 @@ def score_sort(score: np.ndarray) -> ScoreSort:
 def roc_auc_and_curve(score: np.ndarray, positive: np.ndarray, sort: ScoreSort | None = None
                       ) -> tuple[float | None, tuple[np.ndarray, np.ndarray] | None]:
     """(:func:`roc_auc`, :func:`roc_curve`) of the same frames from one sort of the scores;
-    (None, None) when either class is empty. The same numbers bit for bit: the average ranks
-    are exact halves (whatever computes them) and so are their partial sums, in any order (below
-    2**52 / 2), and the curve's counts are integers. ``sort``: :func:`score_sort` of ``score`` if already made (for another
-    labelling of the same frames)."""
+    (None, None) when either class is empty. The same numbers bit for bit whatever the sort:
+    the average ranks are exact halves (whatever computes them) and so are their partial sums,
+    in any order (they stay far below 2**52), and the curve's counts are integers. ``sort``:
+    :func:`score_sort` of ``score`` if already made (for another labelling of the frames)."""
     _check_same_length(score=score, positive=positive)
     s = np.asarray(score, dtype=float)
     y = np.asarray(positive, dtype=bool)
