@@ -313,36 +313,98 @@ class PSM:
         from .io import recording_arrays
 
         arrays = recording_arrays(recording, statistics=not resume)
-        t_prev = self.state.t_prev if resume else None
         if resume and self.params.filter_mode == "zero_phase":
             raise OptionError("PSM.run(resume=True) needs filter_mode='causal'")
-        if t_prev is None:
+        if not resume or self.state.t_prev is None:
             self.reset()
-        n = arrays.t.shape[0]
+        return output_frame(arrays.t, self._run_rows(arrays, 0, arrays.t.shape[0]))
+
+    def run_twins(self, recording: pd.DataFrame, twin: pd.DataFrame
+                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """``(run(recording), run(twin))``, bit for bit, for two recordings that may begin with
+        the same rows (a trial and its unperturbed twin, whose samples are one computation
+        until the first stumble): the rows they share are run once. The PSM is causal, so its
+        outputs on those rows are the same in both, and the twin's run continues from the state
+        after them (as :meth:`run` with ``resume=True``; causal filter with VQF, else two runs).
+        The PSM's state afterwards is the end of ``twin``."""
+        from .io import recording_arrays
+
+        first, second = recording_arrays(recording), recording_arrays(twin)
+        shared = _shared_rows(first, second)
+        if shared == 0 or self.params.filter_mode == "zero_phase" \
+                or self.orientation_config.filter != "vqf":
+            self.reset()
+            out = self._run_rows(first, 0, first.t.shape[0])
+            self.reset()
+            return output_frame(first.t, out), output_frame(
+                second.t, self._run_rows(second, 0, second.t.shape[0]))
+        self.reset()
+        out_first = np.empty((first.t.shape[0], N_OUT))
+        out_first[:shared] = self._run_rows(first, 0, shared)
+        at_shared = self._checkpoint()
+        out_first[shared:] = self._run_rows(first, shared, first.t.shape[0])
+        self._restore(at_shared)
+        out_second = np.empty((second.t.shape[0], N_OUT))
+        out_second[:shared] = out_first[:shared]
+        out_second[shared:] = self._run_rows(second, shared, second.t.shape[0])
+        return output_frame(first.t, out_first), output_frame(second.t, out_second)
+
+    def _run_rows(self, arrays, start: int, stop: int) -> np.ndarray:
+        """(stop − start, N_OUT) kernel outputs of the validated ``arrays``' rows [start, stop),
+        continuing from the current state (a fresh one: the first row starts the PSM)."""
+        t = arrays.t[start:stop]
+        t_prev = self.state.t_prev
+        n = t.shape[0]
+        if n == 0:
+            return np.empty((0, N_OUT))
         dts = np.empty(n)
-        dts[0] = 1.0 / self.rate_hz if t_prev is None else arrays.t[0] - t_prev
+        dts[0] = 1.0 / self.rate_hz if t_prev is None else t[0] - t_prev
         if not dts[0] > 0.0:
-            raise RecordingError(f"t={arrays.t[0]!r} s is not after the previous t={t_prev!r} s")
-        dts[1:] = np.diff(arrays.t)
+            raise RecordingError(f"t={t[0]!r} s is not after the previous t={t_prev!r} s")
+        dts[1:] = np.diff(t)
         resets = np.zeros(n, dtype=np.int64)
         resets[0] = 1 if t_prev is None else int(2 * (dts[0] > self.params.max_interval_s))
         resets[1:][dts[1:] > self.params.max_interval_s] = 2
-        mag = arrays.mag if self.orientation_config.use_magnetometer else None
-        quats, rates = self._orientation.batch(arrays.gyr, arrays.acc, mag, dts)
-        acc = arrays.acc
+        gyr, acc = arrays.gyr[start:stop], arrays.acc[start:stop]
+        mag = (arrays.mag[start:stop] if self.orientation_config.use_magnetometer
+               and arrays.mag is not None else None)
+        quats, rates = self._orientation.batch(gyr, acc, mag, dts)
         if self.params.filter_mode == "zero_phase":
             acc = acc.copy()
             bounds = [*np.flatnonzero(resets > 0), n]
             for a, b in itertools.pairwise(bounds):
-                acc[a:b] = lowpass_zero_phase(self._sos, arrays.acc[a:b])
+                acc[a:b] = lowpass_zero_phase(self._sos, arrays.acc[start:stop][a:b])
         st = self.state
         out = np.empty((n, N_OUT))
         with _numerical_failure_as_error(None):
             psm_run_kernel(quats, rates, np.ascontiguousarray(acc), dts, resets, self._params,
                            self._pmap, self._lowpass, self._basis, self._weight, st.vector, out,
                            *self._selectors)
-        st.t_prev = float(arrays.t[-1])
-        return output_frame(arrays.t, out)
+        st.t_prev = float(t[-1])
+        return out
+
+    def _checkpoint(self) -> tuple:
+        """The whole state (the kernel's, the last time, the orientation filter's)."""
+        return self.state.vector.copy(), self.state.t_prev, self._orientation.checkpoint()
+
+    def _restore(self, checkpoint: tuple) -> None:
+        vector, t_prev, orientation = checkpoint
+        self.state.vector[:] = vector
+        self.state.t_prev = t_prev
+        self._orientation.restore(orientation)
+
+
+def _shared_rows(a, b) -> int:
+    """How many first rows the validated recordings ``a`` and ``b`` have in common (t and every
+    sensor value equal, bit for bit; a missing magnetometer in either: none)."""
+    n = min(a.t.shape[0], b.t.shape[0])
+    if (a.mag is None) != (b.mag is None):
+        return 0
+    same = (a.t[:n] == b.t[:n]) & np.all(a.acc[:n] == b.acc[:n], axis=1) \
+        & np.all(a.gyr[:n] == b.gyr[:n], axis=1)
+    if a.mag is not None:
+        same &= np.all(a.mag[:n] == b.mag[:n], axis=1)
+    return n if same.all() else int(np.argmin(same))
 
 
 def estimate_of(t: float, values: np.ndarray) -> Estimate:

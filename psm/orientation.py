@@ -32,6 +32,7 @@ clamped to ``cos(pitch_limit)`` so they stay finite at gimbal lock (``docs/paper
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -123,6 +124,19 @@ class OrientationFilter:
             self._ahrs.update_no_magnetometer(gyr_deg, acc / STANDARD_GRAVITY)
         quat = np.ascontiguousarray(self._ahrs.get_quaternion(), dtype=float)
         return quat, np.ascontiguousarray(gyr_deg / _DEG, dtype=float), np.zeros(3)
+
+    def checkpoint(self) -> tuple:
+        """The filter's state, to :meth:`restore` later (VQF only)."""
+        if not self._is_vqf:
+            raise NotImplementedError("OrientationFilter.checkpoint: VQF only")
+        return copy.deepcopy(self._vqf.state), list(self._last_mag)  # (VQF's are views)
+
+    def restore(self, checkpoint: tuple) -> None:
+        """Continue from a :meth:`checkpoint` of this filter: the samples that follow give what
+        they gave after it (VQF's whole state, and the last magnetometer value passed)."""
+        state, last_mag = checkpoint
+        self._vqf.state = copy.deepcopy(state)
+        self._last_mag = list(last_mag)
 
     def batch(self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None,
               dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

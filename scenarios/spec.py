@@ -476,16 +476,14 @@ def spec_detectors(spec: TrialSpec, recording: Recording, psm_frame: pd.DataFram
                             else {"detectors": calibration})
 
 
-def judge(spec: TrialSpec, recording: Recording, stage=None
+def judge(spec: TrialSpec, recording: Recording, stage=None, psm_frame: pd.DataFrame | None = None
           ) -> tuple[pd.DataFrame, list[ScoredDetector], np.ndarray, list[TrialScore]]:
     """(PSM output, detectors, scored mask, scores) of the spec on ``recording`` (a recording
-    of the spec's trial and sensor, e.g. :func:`record_spec`'s or one read back from disk)."""
+    of the spec's trial and sensor, e.g. :func:`record_spec`'s or one read back from disk);
+    ``psm_frame``: the spec's PSM output on it if already run (:func:`run_pair`)."""
     spec = spec.resolve()
-    _check_map_unchanged(spec)
-    r = spec.resolved
-    psm = _batch_psm(r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256,
-                     threading.get_ident())
-    psm_frame = psm.run(recording.frame)
+    if psm_frame is None:
+        psm_frame = _spec_psm(spec).run(recording.frame)
     if stage is not None:
         stage("score")
     detectors = spec_detectors(spec, recording, psm_frame)
@@ -513,19 +511,35 @@ def run_pair(spec: TrialSpec) -> tuple[TrialResult, TrialResult]:
     are bit-identical to their :func:`run_trial` (``tests/test_spec.py``)."""
     spec = spec.resolve()
     trials = simulate_pair_spec(spec)
-    clean, perturbed = (_judged_result(spec.with_overrides(key=t.key), t, lambda name: None)
-                        for t in trials)
+    specs = [spec.with_overrides(key=t.key) for t in trials]
+    recordings = [record_spec(s, t) for s, t in zip(specs, trials, strict=True)]
+    # the two recordings are the same samples until the first stumble: their PSM runs once there
+    frames = _spec_psm(spec).run_twins(recordings[0].frame, recordings[1].frame)
+    clean, perturbed = (_judged_result(s, t, lambda name: None, rec, frame)
+                        for s, t, rec, frame in zip(specs, trials, recordings, frames,
+                                                    strict=True))
     return clean, perturbed
 
 
-def _judged_result(spec: TrialSpec, trial: SimulatedTrial, stage) -> TrialResult:
-    """Record the simulated ``trial`` and judge it as the resolved ``spec`` says."""
+def _judged_result(spec: TrialSpec, trial: SimulatedTrial, stage,
+                   recording: Recording | None = None, psm_frame: pd.DataFrame | None = None
+                   ) -> TrialResult:
+    """Record the simulated ``trial`` (unless its ``recording`` is given) and judge it as the
+    resolved ``spec`` says."""
     stage("record")
-    recording = record_spec(spec, trial)
+    recording = record_spec(spec, trial) if recording is None else recording
     stage("psm")
-    psm_frame, detectors, scored, scores = judge(spec, recording, stage)
+    psm_frame, detectors, scored, scores = judge(spec, recording, stage, psm_frame)
     return TrialResult(spec=spec, trial=trial, recording=recording, psm_frame=psm_frame,
                        detectors=detectors, scored=scored, scores=scores)
+
+
+def _spec_psm(spec: TrialSpec):
+    """The resolved ``spec``'s batch PSM (:func:`_batch_psm`), its map checked unchanged."""
+    _check_map_unchanged(spec)
+    r = spec.resolved
+    return _batch_psm(r.rate_hz, r.params, spec.psm.orientation, spec.psm.map, r.map_sha256,
+                      threading.get_ident())
 
 
 # ----- internals ---------------------------------------------------------------------------
