@@ -634,16 +634,31 @@ _ACT = {"trip": _act_trip, "slip": _act_slip, "push": _act_push,
         "failed_stand": _act_failed_stand, "sway": _act_sway}
 
 
+def _effects(perturbations: tuple[Perturbation, ...], plan: MotionPlan, body_mass_kg: float,
+             t: np.ndarray) -> tuple[_Effect, np.ndarray]:
+    """Every stumble's :class:`_Effect` at times ``t`` (n,) s, and the plan's sample index of
+    each time."""
+    effect = _Effect(t.shape[0])
+    idx = _index(plan, t)
+    for p in perturbations:
+        _ACT[p.kind](p, t - p.onset_s, idx, plan, body_mass_kg, effect)
+    return effect, idx
+
+
+def thorax_force(perturbations: tuple[Perturbation, ...], plan: MotionPlan,
+                 body_mass_kg: float, t: np.ndarray) -> np.ndarray:
+    """(n, 3) N, :func:`disturbance_arrays`' thorax force alone (without solving the leg
+    references again, which only the other arrays need)."""
+    return _effects(perturbations, plan, body_mass_kg, t)[0].force_w
+
+
 def disturbance_arrays(perturbations: tuple[Perturbation, ...], plan: MotionPlan,
                        body_mass_kg: float, t: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """At times ``t`` (n,) s: the thorax force (n, 3) N, pelvis-target shift (n, 3) m and rotation
     vector (n, 3) rad (world frame), and actuator reference offsets (n, nu) rad, including the leg
     references solved again for the moved pelvis (and, in a slip, the sliding foot)."""
-    effect = _Effect(t.shape[0])
-    idx = _index(plan, t)
-    for p in perturbations:
-        _ACT[p.kind](p, t - p.onset_s, idx, plan, body_mass_kg, effect)
+    effect, idx = _effects(perturbations, plan, body_mass_kg, t)
     offset = np.zeros((t.shape[0], plan.ctrl.shape[1]))
     offset[:, _LUMBAR_FLEX] = effect.lumbar_flexion
     offset[:, _LUMBAR_LAT] = effect.lumbar_lateral
@@ -701,8 +716,8 @@ class PerturbationHook:
         force_mid = np.zeros((n, 3))
         shift, rotvec = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
         offset = np.zeros((n + 1, plan.ctrl.shape[1]))
-        force_mid[k0:], _, _, _ = disturbance_arrays(perturbations, plan, self.body_mass_kg,
-                                                     boundaries[k0:-1] + 0.5 * control_dt)
+        force_mid[k0:] = thorax_force(perturbations, plan, self.body_mass_kg,
+                                      boundaries[k0:-1] + 0.5 * control_dt)
         _, shift[k0:], rotvec[k0:], offset[k0:] = disturbance_arrays(
             perturbations, plan, self.body_mass_kg, boundaries[k0:])
         self._force = force_mid
