@@ -22,7 +22,9 @@ load average is printed); wall-clock times are printed, never written into any r
   ``simulate_trial`` of the same trial (:func:`env_rates`, CPU time);
 * the benchmark (``scenarios.benchmark``, every participant and speed, ``--many-trials`` each)
   with 1 worker, 2 workers against 1 (parallel efficiency) and a Dask ``LocalCluster`` of 2
-  against the 2-worker pool, in alternating rounds; the memory of a worker;
+  against the 2-worker pool, in alternating rounds; the 2-worker benchmark against its own
+  physics on 2 cores at the replay's rate (:func:`simulated_physics_s`: what holds when the
+  whole machine runs slower); the memory of a worker;
 * peak memory: the process's maximum resident set and the peak Python allocation of streaming
   the PSM over a recording and over the same recording 4 times as long (flat when streaming
   holds no history);
@@ -281,9 +283,20 @@ def benchmark_child(trials: int, mode: str) -> None:
                 report["dask_memory"] = list(client.run(process_memory_mb).values())
     else:
         t0 = time.perf_counter()
-        run_benchmark(config, ExecutorConfig(workers=int(mode)), progress=False)
+        result = run_benchmark(config, ExecutorConfig(workers=int(mode)), progress=False)
         report["seconds"] = time.perf_counter() - t0
+        report["simulated_s"] = simulated_physics_s(result.scores)
     print(json.dumps(report))
+
+
+def simulated_physics_s(scores) -> float:
+    """s of simulated time whose physics a benchmark steps, from its score rows (one detector's):
+    every clean trial whole, and every perturbed trial from its first stumble (before it, the
+    perturbed run is its clean twin's computation: ``sim.trial.TrialRun``), to within a few
+    control intervals per trial (the rows' durations are the recordings')."""
+    rows = [s for s in scores if s.detector == scores[0].detector] if scores else []
+    return float(sum(s.duration_s - (min(e.onset_s for e in s.events) if s.events else 0.0)
+                     if s.perturbed else s.duration_s for s in rows))
 
 
 # ----- what several lines share, measured once -----
@@ -459,6 +472,7 @@ class Measurements:
                 child = json.loads(done.stdout.strip().splitlines()[-1])
                 out[mode].append(child["seconds"])
                 out["cluster_start"] = child.get("cluster_start", out["cluster_start"])
+                out["simulated_s"] = child.get("simulated_s", out.get("simulated_s"))
                 out["dask_memory"] = child.get("dask_memory", out["dask_memory"])
         out["trials"] = len(BenchmarkConfig(trials=self.many_trials).keys())
         return out
@@ -639,6 +653,29 @@ def benchmark_two_workers(m: Measurements) -> Line:
                 + "; target >= 80 %")
 
 
+ISSUE_RAW_STEPS_PER_S = 66_600.0
+"""The raw ``mj_step`` rate of the issue that set the 20 s target (its benchmark's physics "about
+11 s" on 2 cores): the 20 s expressed against the physics at that rate."""
+
+
+def benchmark_against_physics(m: Measurements) -> Line:
+    """The 2-worker benchmark over its own physics on 2 cores at the replay's rate of this run:
+    a figure that holds when the whole machine runs slower or faster."""
+    t = m.many_trials_s
+    simulated = t.get("simulated_s")
+    if not simulated:
+        return Line("benchmark, 2 workers, against its physics", "not measured", "", "")
+    steps = simulated * m.trial.truth.rate_hz
+    floor = steps / m.raw_physics[1].rate / 2.0
+    target = 20.0 / (steps / ISSUE_RAW_STEPS_PER_S / 2.0)
+    return Line("benchmark, 2 workers, against its physics", f"{floor:.1f} s",
+                f"{min(t['2']) / floor:.2f}x physics",
+                f"{steps / 1e6:.2f} M physics steps ({simulated:,.0f} s simulated: clean trials "
+                f"whole, perturbed ones from their first stumble) at the replay's rate, on 2 "
+                f"cores; the 20 s target is {target:.2f}x at the issue's "
+                f"{ISSUE_RAW_STEPS_PER_S:,.0f} steps/s")
+
+
 def benchmark_dask(m: Measurements) -> Line:
     t = m.many_trials_s
     if not t["dask"]:
@@ -689,7 +726,8 @@ def cold_start(m: Measurements) -> Line:
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
     psm_batch_line, psm_kernel_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
-    env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers, benchmark_dask,
+    env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers,
+    benchmark_against_physics, benchmark_dask,
     worker_memory, streaming_memory, process_memory,
 )
 """Every line's function, in report order (the progress bar shows the function's name)."""

@@ -54,7 +54,7 @@ def test_the_report_has_every_issue_figure():
                           "sensor", "psm_streaming_line", "psm_batch_line", "psm_kernel_line",
                           "end_to_end_clean", "end_to_end_perturbed", "env_psm_off",
                           "env_psm_on", "env_random_action", "benchmark_one_worker",
-                          "benchmark_two_workers",
+                          "benchmark_two_workers", "benchmark_against_physics",
                           "benchmark_dask", "worker_memory",
                           "streaming_memory", "process_memory"}
     assert speed.COLD_LINES == (speed.cold_start,)
@@ -86,3 +86,30 @@ def test_one_measured_line_runs(recording):
     m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
     line = speed.psm_kernel_line(m)
     assert line.value.endswith("samples/s") and line.ratio.endswith("x PSM.run")
+
+
+def test_simulated_physics_counts_clean_trials_whole_and_perturbed_ones_from_the_first_stumble():
+    from scenarios.evaluation import EventResult, TrialScore
+
+    def row(detector, duration, onsets=()):
+        events = tuple(EventResult("trip", t, 1.0, False, None) for t in onsets)
+        return TrialScore(detector, {}, duration, bool(onsets), {}, events, None)
+
+    scores = [row("psm", 40.0), row("psm", 40.0, (25.0, 31.0)), row("psm", 30.0),
+              row("psm", 30.0, (12.5,)), row("always_safe", 40.0), row("always_safe", 40.0)]
+    assert speed.simulated_physics_s(scores) == 40.0 + 15.0 + 30.0 + 17.5
+    assert speed.simulated_physics_s([]) == 0.0
+
+
+def test_benchmark_against_physics_line(recording):
+    """The 2-worker benchmark over its physics at the replay's rate, on 2 cores."""
+    m = speed.Measurements(participant="p1", speed="fast", repeats=1)
+    m.__dict__["trial"] = simulate_trial(TrialKey(participant="p1", speed="fast"))
+    m.__dict__["raw_physics"] = (speed.Timing(1000, 0.01), speed.Timing(60_000, 1.0))
+    m.__dict__["many_trials_s"] = {"2": [19.0, 18.0], "simulated_s": 1200.0}
+    line = speed.benchmark_against_physics(m)
+    # 1200 s x 200 Hz = 240,000 steps at 60,000 steps/s on 2 cores: 2 s; 18 s is 9x
+    assert line.value == "2.0 s" and line.ratio == "9.00x physics"
+    assert "0.24 M physics steps" in line.note
+    m.__dict__["many_trials_s"] = {"2": [18.0]}
+    assert speed.benchmark_against_physics(m).value == "not measured"
