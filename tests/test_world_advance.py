@@ -25,6 +25,14 @@ def _world(model=None) -> World:
     return World(model, plan)
 
 
+def _blowing_up_model():
+    """Absurd actuator gains make the physics blow up (MuJoCo warns of bad accelerations)."""
+    model = build_model(get_participant("p2"))
+    model.actuator_gainprm[:, 0] *= 1e7
+    model.actuator_biasprm[:, 1] *= 1e7
+    return model
+
+
 def _same(a: World, b: World) -> None:
     np.testing.assert_array_equal(a.truth().acc, b.truth().acc)
     np.testing.assert_array_equal(a.truth().quat_ws, b.truth().quat_ws)
@@ -54,14 +62,7 @@ def test_advance_is_step_none_bit_for_bit_also_after_a_disturbance():
 
 
 def test_advance_across_a_mujoco_warning_counts_it_as_stepping_does():
-    """Absurd actuator gains make the physics blow up (MuJoCo warns of bad accelerations)."""
-    models = []
-    for _ in range(2):
-        model = build_model(get_participant("p2"))
-        model.actuator_gainprm[:, 0] *= 1e7
-        model.actuator_biasprm[:, 1] *= 1e7
-        models.append(model)
-    stepped, advanced = _world(models[0]), _world(models[1])
+    stepped, advanced = _world(_blowing_up_model()), _world(_blowing_up_model())
     for _ in range(60):
         stepped.step(None)
     advanced.advance(60)
@@ -139,14 +140,8 @@ def test_step_block_takes_steps_shortcuts_one_by_one_and_checks_its_length():
 
 
 def test_step_block_across_a_mujoco_warning_counts_it_as_stepping_does():
-    models = []
-    for _ in range(2):
-        model = build_model(get_participant("p2"))
-        model.actuator_gainprm[:, 0] *= 1e7
-        model.actuator_biasprm[:, 1] *= 1e7
-        models.append(model)
     stumble = _stumble(30, np.random.default_rng(3), slip_from=10)
-    stepped, blocked = _world(models[0]), _world(models[1])
+    stepped, blocked = _world(_blowing_up_model()), _world(_blowing_up_model())
     for x in stumble:
         stepped.step(x)
     blocked.step_block(stumble)
