@@ -65,6 +65,5 @@ def tilt_change(t: np.ndarray, acc: np.ndarray, *, window_s: float = TILT_WINDOW
     worst = np.ones(len(t))  # smallest cosine to any earlier frame of the window
     for lag in range(1, int(lags.max(initial=0)) + 1):
         cos = np.einsum("ij,ij->i", u[lag:], u[:-lag])
-        valid = lags[lag:] >= lag
-        worst[lag:] = np.where(valid, np.minimum(worst[lag:], cos), worst[lag:])
+        np.minimum(worst[lag:], cos, out=worst[lag:], where=lags[lag:] >= lag)  # in the window
     return np.arccos(np.clip(worst, -1.0, 1.0))

@@ -292,18 +292,19 @@ def trailing_max_between(x: np.ndarray, start: np.ndarray, stop: np.ndarray) -> 
     ok = length > 0
     if x.size == 0 or not ok.any():
         return out
-    table = [x]
-    while (1 << len(table)) <= x.size:
-        prev, half = table[-1], 1 << (len(table) - 1)
-        table.append(np.maximum(prev[:-half], prev[half:]))
-    k = np.zeros(start.shape, dtype=np.int64)
-    k[ok] = np.floor(np.log2(length[ok])).astype(np.int64)
-    for level in np.unique(k[ok]):
-        sel = ok & (k == level)
-        row = table[level]
-        a = row[start[sel]]
-        b = row[stop[sel] - (1 << level)]
-        out[sel] = np.maximum(a, b)
+    # level l holds, for i < N - 2**l + 1, the max of x[i : i + 2**l] (the rest of its row is
+    # never read); each range is the max of two overlapping blocks of its level, gathered for
+    # every range at once
+    levels = 1
+    while (1 << levels) <= x.size:
+        levels += 1
+    table = np.empty((levels, x.size))
+    table[0] = x
+    for level in range(1, levels):
+        half, n = 1 << (level - 1), x.size - (1 << level) + 1
+        table[level, :n] = np.maximum(table[level - 1, :n], table[level - 1, half:half + n])
+    k = np.floor(np.log2(length[ok])).astype(np.int64)
+    out[ok] = np.maximum(table[k, start[ok]], table[k, stop[ok] - (1 << k)])
     return out
 
 

@@ -114,6 +114,14 @@ def test_trailing_max_between_against_a_loop():
     stop = np.minimum(start + rng.integers(0, 90, 500), 257)
     ref = [x[a:b].max() if b > a else -np.inf for a, b in zip(start, stop, strict=True)]
     assert np.array_equal(trailing_max_between(x, start, stop), ref)
+    x[[3, 100]], x[200] = np.nan, np.inf  # a NaN in a range makes its max NaN, as max() does
+    ref = [x[a:b].max() if b > a else -np.inf for a, b in zip(start, stop, strict=True)]
+    assert np.array_equal(trailing_max_between(x, start, stop), ref, equal_nan=True)
+    for n in (1, 2, 3, 4, 5, 8, 9):  # every table size around a power of two, every range
+        y = rng.normal(size=n)
+        a, b = np.triu_indices(n + 1)
+        ref = [y[i:j].max() if j > i else -np.inf for i, j in zip(a, b, strict=True)]
+        assert np.array_equal(trailing_max_between(y, a, b), ref)
 
 
 def test_threshold_for_budget_is_the_lowest_that_stays_within_it():
