@@ -70,3 +70,16 @@ def test_run_twins_with_the_zero_phase_filter_runs_both_whole():
     first, second = psm.run_twins(recording, twin)
     _assert_same(first, psm.run(recording))
     _assert_same(second, psm.run(twin))
+
+
+def test_run_twins_with_imufusion_runs_both_whole():
+    """imufusion's filter has no state to copy: both recordings run whole, the same numbers."""
+    from psm.orientation import OrientationConfig
+
+    rng = np.random.default_rng(5)
+    recording = sway_recording(seconds=6.0, rate_hz=RATE_HZ, rng=rng)
+    twin = _twin(recording, 300, rng)
+    psm = PSM(rate_hz=RATE_HZ, orientation=OrientationConfig(filter="imufusion"))
+    first, second = psm.run_twins(recording, twin)
+    _assert_same(first, psm.run(recording))
+    _assert_same(second, psm.run(twin))
