@@ -370,10 +370,10 @@ class PSM:
                and arrays.mag is not None else None)
         quats, rates = self._orientation.batch(gyr, acc, mag, dts)
         if self.params.filter_mode == "zero_phase":
-            acc = acc.copy()
+            raw, acc = acc, acc.copy()
             bounds = [*np.flatnonzero(resets > 0), n]
             for a, b in itertools.pairwise(bounds):
-                acc[a:b] = lowpass_zero_phase(self._sos, arrays.acc[start:stop][a:b])
+                acc[a:b] = lowpass_zero_phase(self._sos, raw[a:b])
         st = self.state
         out = np.empty((n, N_OUT))
         with _numerical_failure_as_error(None):

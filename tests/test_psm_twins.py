@@ -62,24 +62,17 @@ def test_run_twins_of_different_lengths_and_without_the_magnetometer():
         _assert_same(second, psm.run(b))
 
 
-def test_run_twins_with_the_zero_phase_filter_runs_both_whole():
-    rng = np.random.default_rng(4)
-    recording = sway_recording(seconds=8.0, rate_hz=RATE_HZ, rng=rng)
-    twin = _twin(recording, 500, rng)
-    psm = PSM(rate_hz=RATE_HZ, params=PSMParams(filter_mode="zero_phase"))
-    first, second = psm.run_twins(recording, twin)
-    _assert_same(first, psm.run(recording))
-    _assert_same(second, psm.run(twin))
-
-
-def test_run_twins_with_imufusion_runs_both_whole():
-    """imufusion's filter has no state to copy: both recordings run whole, the same numbers."""
+@pytest.mark.parametrize("setup", ["zero_phase", "imufusion"])
+def test_run_twins_runs_both_whole_where_the_set_up_cannot_resume(setup):
+    """The zero-phase filter is not causal, and imufusion's filter has no state to copy: both
+    recordings run whole, with the same numbers."""
     from psm.orientation import OrientationConfig
 
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(4)
     recording = sway_recording(seconds=6.0, rate_hz=RATE_HZ, rng=rng)
     twin = _twin(recording, 300, rng)
-    psm = PSM(rate_hz=RATE_HZ, orientation=OrientationConfig(filter="imufusion"))
+    psm = (PSM(rate_hz=RATE_HZ, params=PSMParams(filter_mode="zero_phase")) if setup == "zero_phase"
+           else PSM(rate_hz=RATE_HZ, orientation=OrientationConfig(filter="imufusion")))
     first, second = psm.run_twins(recording, twin)
     _assert_same(first, psm.run(recording))
     _assert_same(second, psm.run(twin))
