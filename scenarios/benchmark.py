@@ -383,6 +383,12 @@ def main(argv: list[str] | None = None) -> int:
     return run_command(_main, argv, prog=COMMAND)
 
 
+ENDS_WITHOUT_TEARDOWN = True
+"""As a command (``python -m scenarios.benchmark``, ``psm-testbed benchmark``) the process ends
+without Python's teardown of the modules it loaded (``scenarios.executors.exit_without_teardown``:
+about 0.3-0.5 s less for the user to wait once the outputs are written)."""
+
+
 if __name__ == "__main__":
     from scenarios.executors import exit_without_teardown
 

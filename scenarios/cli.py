@@ -214,8 +214,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     module, prefix, _ = SUBCOMMANDS[args.command]
     if module == "scenarios.run":  # as `python -m scenarios.run`: offscreen GL before mujoco
         os.environ.setdefault("MUJOCO_GL", "egl")
-    result = importlib.import_module(module).main([*prefix, *args.args])
-    return int(result or 0)
+    command = importlib.import_module(module)
+    code = int(command.main([*prefix, *args.args]) or 0)
+    if argv is None and getattr(command, "ENDS_WITHOUT_TEARDOWN", False):
+        from scenarios.executors import exit_without_teardown
+
+        exit_without_teardown(code)  # as `python -m MODULE` ends (the console script's process)
+    return code
 
 
 if __name__ == "__main__":

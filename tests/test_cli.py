@@ -129,6 +129,19 @@ def test_console_script_is_declared_and_dispatches_to_the_command(tmp_path, caps
         cli.main(["no-such-command"])
 
 
+def test_console_benchmark_ends_as_its_module_does_with_its_exit_status_and_message():
+    """`psm-testbed benchmark` ends without the interpreter's teardown, as `python -m
+    scenarios.benchmark` does, still with the command's exit status and its message flushed
+    (and called from Python, ``cli.main(argv)`` returns instead)."""
+    code = ("import sys; sys.argv = ['psm-testbed', 'benchmark', '--trials', '0']; "
+            "from scenarios.cli import main; main(); print('returned')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2
+    assert "--trials must be a positive integer" in done.stderr
+    assert "returned" not in done.stdout
+
+
 def test_build_map_writes_out_in_the_working_directory_not_the_package(tmp_path, monkeypatch):
     from psm.default_map import default_map_path, load_default_map
     from scenarios import build_map
