@@ -223,9 +223,8 @@ class TrialRun:
         world = self.world
         scripted = None if self.hook is None else self.hook.disturbance(world)
         disturbance = combine_disturbances(scripted, extra)
-        if disturbance is not None and self.branch is None:
-            self.branch = world.interval
-            self._twin = world.fork()
+        if disturbance is not None:
+            self._branch_here()
         world.step(disturbance)
 
     def run(self) -> None:
@@ -245,10 +244,15 @@ class TrialRun:
             after = quiet[quiet > world.interval]
             end = min(int(after[0]) if after.size else len(active), world.n_intervals)
             disturbances = [self.hook.disturbance_at(k) for k in range(world.interval, end)]
-            if self.branch is None:
-                self.branch = world.interval
-                self._twin = world.fork()
+            self._branch_here()
             world.step_block(disturbances)
+
+    def _branch_here(self) -> None:
+        """Something acts from this interval on: fork the twin off here, unless it already
+        was."""
+        if self.branch is None:
+            self.branch = self.world.interval
+            self._twin = self.world.fork()
 
     def twin_world(self) -> World | None:
         """The twin's world, advanced at least to the run's interval (it may be ahead: the twin

@@ -545,9 +545,7 @@ class World:
         prev = self._disturbance
         if new is not prev or new is not NO_DISTURBANCE:
             d.xfrc_applied[self._thorax] = new.wrench_w  # (no disturbance, none before: zero)
-        if new.foot_friction is not None or self._foot_friction is not self._base_friction:
-            self._set_foot_friction(self._base_friction if new.foot_friction is None
-                                    else new.foot_friction)
+        self._friction_of(new)
         i0 = self.interval * self.substeps
         i1 = i0 + self.substeps
         ctrl, pos, quat = p.ctrl[i0:i1], p.pelvis_pos[i0:i1], p.pelvis_quat[i0:i1]
@@ -614,10 +612,8 @@ class World:
             b = a + 1
             while b < len(news) and _same_friction(news[a], news[b]):
                 b += 1
-            group, first = news[a:b], news[a]
-            if first.foot_friction is not None or self._foot_friction is not self._base_friction:
-                self._set_foot_friction(self._base_friction if first.foot_friction is None
-                                        else first.foot_friction)
+            group = news[a:b]
+            self._friction_of(group[0])
             i0, i1 = self.interval * S, (self.interval + b - a) * S
             ctrl, pos, quat = self._ramped(
                 _stacked_ramp_fields(prevs[a:b]), _stacked_ramp_fields(group),
@@ -696,6 +692,14 @@ class World:
         self._qpos[k + 1:k + intervals + 1] = states[0, self.substeps - 1::self.substeps, qpos]
         self.interval += intervals
         return True
+
+    def _friction_of(self, disturbance: Disturbance) -> None:
+        """The feet's friction for an interval under ``disturbance``: its own, or the model's
+        (nothing to do in the common case: nothing slips, nothing slipped)."""
+        if disturbance.foot_friction is not None \
+                or self._foot_friction is not self._base_friction:
+            self._set_foot_friction(self._base_friction if disturbance.foot_friction is None
+                                    else disturbance.foot_friction)
 
     def _set_foot_friction(self, friction: np.ndarray) -> None:
         if friction is self._foot_friction:  # the common case: nothing slips, nothing changes
