@@ -210,8 +210,13 @@ def method_selectors(opts: np.ndarray) -> tuple[bool | None, bool | None]:
     return (True if method == 1 else None, True if method == 2 else None)
 
 
+INTERVAL_WORK = 3 * 9 + 12 * 3
+"""Length of :func:`interval_kernel`'s work array (three 3×3 matrices and twelve 3-vectors of
+the ``"kb_euler"`` and ``"rk4"`` methods; ``"ros2"`` works on scalars and does not touch it)."""
+
+
 @njit(cache=True, inline="always")
-def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out, v_out,
+def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out, v_out, work,
                     kb_euler, rk4, zyx, paper):
     """Advance ``(θ, θ̇)`` over ``dt`` [s] with held inputs; write ``th_out``, ``v_out`` (3,).
 
@@ -219,8 +224,10 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
     method_selectors(opts)`` (the method's code is chosen by these, at compile time), ``zyx,
     paper = psm.pendulum.variant_selectors(p)`` (the form of the equations of motion
     likewise).  Returns True if the middle Euler angle was clamped at ``pitch_limit_rad``.
-    ``th_out``, ``v_out`` may be ``th0``, ``v0`` themselves (not the held inputs).  Callable
-    from other numba code.
+    ``th_out``, ``v_out`` may be ``th0``, ``v0`` themselves (not the held inputs).  ``work``
+    (at least :data:`INTERVAL_WORK` floats, contents ignored) is the comparison methods' work
+    space, so the function allocates nothing and can run in code compiled without numba's
+    runtime (``psm.kernel``).  Callable from other numba code.
     """
     h_next, growth = opts[_I.first_substep_s], opts[_I.substep_growth]
     h_max, pitch_limit = opts[_I.max_substep_s], opts[_I.pitch_limit_rad]
@@ -234,21 +241,21 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
         th[i] = th0[i]
         v[i] = v0[i]
     if kb_euler is not None or rk4 is not None:
-        mass = np.empty((3, 3))
-        inv = np.empty((3, 3))
-        sys_mat = np.empty((3, 3))
-        force = np.empty(3)
-        rhs = np.empty(3)
-        k1t = np.empty(3)
-        k1v = np.empty(3)
-        k2t = np.empty(3)
-        k2v = np.empty(3)
-        k3t = np.empty(3)
-        k3v = np.empty(3)
-        k4t = np.empty(3)
-        k4v = np.empty(3)
-        th1 = np.empty(3)
-        v1 = np.empty(3)
+        mass = work[0:9].reshape((3, 3))
+        inv = work[9:18].reshape((3, 3))
+        sys_mat = work[18:27].reshape((3, 3))
+        force = work[27:30]
+        rhs = work[30:33]
+        k1t = work[33:36]
+        k1v = work[36:39]
+        k2t = work[39:42]
+        k2v = work[42:45]
+        k3t = work[45:48]
+        k3v = work[48:51]
+        k4t = work[51:54]
+        k4v = work[54:57]
+        th1 = work[57:60]
+        v1 = work[60:63]
     clamped = False
     t = 0.0
     while t < dt:
@@ -346,7 +353,7 @@ def integrate_interval(theta, dtheta, *, theta_m, dtheta_m, K, B, tau, dt: float
         np.asarray(theta_m, dtype=np.float64), np.asarray(dtheta_m, dtype=np.float64),
         np.asarray(K, dtype=np.float64), np.asarray(B, dtype=np.float64),
         np.asarray(tau, dtype=np.float64), float(dt), p, opts, th_out, v_out,
-        *method_selectors(opts), *variant_selectors(p))
+        np.empty(INTERVAL_WORK), *method_selectors(opts), *variant_selectors(p))
     return th_out, v_out, bool(clamped)
 
 

@@ -6,12 +6,19 @@ The kernel works on flat float64 arrays whose layouts are named once here (``psm
   codes of the interpretation options, then the pendulum (``psm.pendulum.PENDULUM_SLOTS``) and
   integrator (``psm.integrate.INTEGRATOR_SLOTS``) blocks (:func:`kernel_params` packs it by name);
 * :data:`STATE` what changes from sample to sample: Algorithm 1's history, the error window's
-  write index and fill count, R(t0) a_g, the pendulum state; then the low-pass state
-  (n_sections × 2 × 3) and the two error windows (2 × N_w) (:func:`state_size`);
+  write index and fill count, R(t0) a_g, the pendulum state; then the blocks of
+  :func:`state_blocks`: the low-pass state, the two error windows, the spectral window's products
+  and partial sums (``psm.levels``, "The incremental form"), and the work space of one sample;
 * :data:`OUT` one output row, the columns :data:`COLUMNS`.
 
 ``psm.model.PSM`` calls :func:`psm_step_kernel` per sample (streaming) or :func:`psm_run_kernel`
 over a whole recording (batch, the same function in a compiled loop), so the two agree bit for bit.
+
+Both are compiled without numba's runtime (``_nrt=False``, an option numba's own library code
+uses for functions that allocate nothing): with it, numba counts references to every array
+argument and view with atomic increments and decrements, which cost about a fifth of a sample
+here (docs/performance.md).  So the kernel allocates nothing: its scratch 3-vectors live in the
+work block of the state vector.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from .algorithm import (
     bilinear_probability,
@@ -34,8 +42,21 @@ from .algorithm import (
     torque_force_part,
 )
 from .config import PSMParams
-from .integrate import INTEGRATOR_SLOTS, IntegratorConfig, interval_kernel, method_selectors
-from .levels import geodesic_errors, safety_level, spectral_means, tracking_errors
+from .integrate import (
+    INTEGRATOR_SLOTS,
+    INTERVAL_WORK,
+    IntegratorConfig,
+    interval_kernel,
+    method_selectors,
+)
+from .levels import (
+    geodesic_errors,
+    safety_level,
+    spectral_means_of_sums,
+    spectral_partial_sums,
+    spectral_terms_row,
+    tracking_errors,
+)
 from .orientation import (
     SEQUENCE_CODES,
     euler_rates,
@@ -113,27 +134,45 @@ STATE = slots("StateSlots", (
     "ring_index", "ring_count",                   # error window write index, samples since reset
     "a_g_set",                                    # 1 once R(t0) a_g is known
     *xyz("a_g", "theta", "dtheta"),               # m/s² R(t0) a_g; rad, rad/s pendulum
-    "blocks",                                     # start of the low-pass state, then the windows
+    "blocks",                                     # start of the blocks (state_blocks)
 ))
-"""Index of each field of the kernel's state vector; ``blocks`` is where the low-pass state
-(n_sections × 2 × 3) starts, followed by the two error windows (2 × N_w)."""
+"""Index of each field of the kernel's state vector; ``blocks`` is where the blocks of
+:func:`state_blocks` start."""
+
+_SCRATCH_3 = 11
+"""Scratch 3-vectors of one sample in the work block (then the integrator's work space)."""
+KERNEL_WORK = 3 * _SCRATCH_3 + INTERVAL_WORK
+"""Length of the work block: what one sample computes in place and forgets (its contents
+between samples mean nothing; they are the last sample's intermediate values)."""
 
 
-def state_size(n_sections: int, window: int) -> int:
-    """Length of the state vector for ``n_sections`` low-pass sections and a window of N_w."""
-    return STATE.blocks + 6 * n_sections + 2 * window
+@register_jitable
+def state_blocks(n_sections, window, n_bins):
+    """Offsets in the state vector of its blocks, in this order, and its length:
+
+    * the low-pass state, n_sections × 2 × 3 (C order, ``psm.preprocess.lowpass_step``);
+    * the two error windows, e_θ then e_ω, N_w each (ring buffers, written at ``ring_index``);
+    * the spectral window's products and its partial sums, N_w rows of 4·n_bins each
+      (``psm.levels``, "The incremental form": functions of the windows, kept so that a sample
+      recomputes only the rows from the one it writes);
+    * the work block, :data:`KERNEL_WORK` floats.
+
+    Returns (lowpass, windows, terms, sums, work, length)."""
+    lowpass = STATE.blocks
+    windows = lowpass + 6 * n_sections
+    terms = windows + 2 * window
+    sums = terms + 4 * n_bins * window
+    work = sums + 4 * n_bins * window
+    return lowpass, windows, terms, sums, work, work + KERNEL_WORK
 
 
-@njit(cache=True, inline="always")
-def state_blocks(state, n_sections, window):
-    """Views (low-pass state (n_sections, 2, 3), error windows (2, N_w)) into ``state``."""
-    z0 = STATE.blocks
-    r0 = z0 + 6 * n_sections
-    return (state[z0:r0].reshape((n_sections, 2, 3)),
-            state[r0:r0 + 2 * window].reshape((2, window)))
+def state_size(n_sections: int, window: int, n_bins: int) -> int:
+    """Length of the state vector for ``n_sections`` low-pass sections, a window of N_w and
+    ``n_bins`` DFT bins (:func:`state_blocks`)."""
+    return state_blocks(n_sections, window, n_bins)[-1]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, dft_weight, state,
                     out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """One sample of the PSM (Algorithm 1 lines 2-13); ``state`` is updated in place.
@@ -157,11 +196,20 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     seq = int(c[P.sequence])
     n_sections = lowpass.shape[0]
     sos = lowpass[:, 0:6]
-    zi, ring = state_blocks(state, n_sections, dft_basis.shape[1])
+    n_w = dft_basis.shape[1]
+    n_bins = dft_weight.shape[0]
+    z0, r0, terms0, sums0, w0, size = state_blocks(n_sections, n_w, n_bins)
+    zi = state[z0:r0]
+    ring = state[r0:terms0]
+    terms = state[terms0:sums0]
+    sums = state[sums0:w0]
     a_g = state[STATE.a_g_x:STATE.a_g_x + 3]
     theta = state[STATE.theta_x:STATE.theta_x + 3]
     dtheta = state[STATE.dtheta_x:STATE.dtheta_x + 3]
-    scratch = np.zeros(33)  # one allocation for every 3-vector below (views; zeros(3) twice)
+    scratch = state[w0:w0 + 3 * _SCRATCH_3]  # every 3-vector below (views), zeroed per sample
+    for i in range(3 * _SCRATCH_3):
+        scratch[i] = 0.0
+    integrator_work = state[w0 + 3 * _SCRATCH_3:size]
     work = scratch[0:3]
     a_m = scratch[3:6]
     a_mg = scratch[6:9]
@@ -196,7 +244,7 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
             for sec in range(n_sections):
                 for k in range(2):
                     for i in range(3):
-                        zi[sec, k, i] = lowpass[sec, 6 + k] * acc[i]
+                        zi[6 * sec + 3 * k + i] = lowpass[sec, 6 + k] * acc[i]
         lowpass_step(sos, zi, acc, a_m)
     # --- a_{m,g} and φ
     if state[STATE.a_g_set] == 0.0:
@@ -289,27 +337,32 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
             theta[i] = th_m[i]
             dtheta[i] = dth_m[i]
     else:
-        clamped = interval_kernel(theta, dtheta, th_m, dth_m, gain_k, gain_b, tau,
-                                  dt, pend, integ, theta, dtheta, kb_euler, rk4, zyx, paper)
+        clamped = interval_kernel(theta, dtheta, th_m, dth_m, gain_k, gain_b, tau, dt, pend,
+                                  integ, theta, dtheta, integrator_work, kb_euler, rk4, zyx,
+                                  paper)
     # --- Eq. (Safetyformulationcase): errors, spectral means, levels
     if geodesic is not None:
         e_th, e_w = geodesic_errors(theta, q, dtheta, rate, seq, c[P.error_scale])
     else:
         e_th, e_w = tracking_errors(theta, th_m, dtheta, dth_m, c[P.error_scale])
-    n_w = ring.shape[1]
     if reset > 0:
         for k in range(n_w):
-            ring[0, k] = e_th
-            ring[1, k] = e_w
+            ring[k] = e_th
+            ring[n_w + k] = e_w
+            spectral_terms_row(terms, k, e_th, e_w, dft_basis)
+        first_changed = 0
         state[STATE.ring_index] = 0.0
         state[STATE.ring_count] = 0.0
     else:
         idx = int(state[STATE.ring_index])
-        ring[0, idx] = e_th
-        ring[1, idx] = e_w
+        ring[idx] = e_th
+        ring[n_w + idx] = e_w
+        spectral_terms_row(terms, idx, e_th, e_w, dft_basis)
+        first_changed = idx
         state[STATE.ring_index] = float((idx + 1) % n_w)
         state[STATE.ring_count] += 1.0
-    big_e_th, big_e_w = spectral_means(ring, dft_basis, dft_weight)
+    spectral_partial_sums(sums, terms, first_changed, n_w, n_bins)
+    big_e_th, big_e_w = spectral_means_of_sums(sums, n_w, dft_weight)
     # --- history for the next sample
     state[STATE.theta_g_prev] = tg
     state[STATE.omega_prev] = w
@@ -351,7 +404,7 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         out[OUT.q_m_w + i] = q[i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_basis, dft_weight,
                    state, out, kb_euler, rk4, geodesic, bilinear, moment, zyx, paper):
     """:func:`psm_step_kernel` over every row; out (N, N_OUT)."""

@@ -53,11 +53,14 @@ def dft_basis(window: int, *, with_dc: bool) -> tuple[np.ndarray, np.ndarray]:
 def spectral_means(ring: np.ndarray, basis: np.ndarray, weight: np.ndarray) -> tuple[float,
                                                                                      float]:
     """Band means of the one-sided DFT amplitude of ``ring[0]`` and ``ring[1]`` (each (N_w,),
-    same unit as the window), with the tables of :func:`dft_basis`.
+    same unit as the window), with the tables of :func:`dft_basis`: the definition, from the
+    whole window.
 
-    Every bin's real and imaginary sums run over the window in order n = 0, 1, ... (the bins are
-    independent, so the loop over them is the inner, vectorisable one), then the amplitudes are
-    summed in bin order and divided by the number of bins.
+    Every bin's real and imaginary sums run over the window in order n = 0, 1, ..., starting
+    from 0.0 (real: ``+= x·cos``, imaginary: ``−= x·sin``), then the amplitudes are summed in
+    bin order and divided by the number of bins.  The kernel computes the same sums
+    incrementally (:func:`spectral_terms_row`, :func:`spectral_partial_sums`,
+    :func:`spectral_means_of_sums`), with the same operations on the same operands.
     """
     n_bins = weight.shape[0]
     acc = np.zeros((4, n_bins))
@@ -74,6 +77,78 @@ def spectral_means(ring: np.ndarray, basis: np.ndarray, weight: np.ndarray) -> t
     for j in range(n_bins):
         total0 += weight[j] * math.sqrt(acc[0, j] * acc[0, j] + acc[1, j] * acc[1, j])
         total1 += weight[j] * math.sqrt(acc[2, j] * acc[2, j] + acc[3, j] * acc[3, j])
+    return total0 / n_bins, total1 / n_bins
+
+
+# The incremental form.  Only one position of the ring changes per sample, and a sum in the
+# order n = 0, 1, ... is unchanged up to the position before it.  So the kernel keeps, per
+# window position n, the row of products (terms) and the row of the sums over positions 0..n
+# (partial sums), each row ``4·n_bins`` wide in the order [x0·cos | x1·cos | x0·sin | x1·sin]
+# (the bins inside each quarter), and after a write at position k recomputes the partial sums
+# from row k on: on average half the window instead of all of it, and additions only.  The
+# first half of a row is added, the second half subtracted, as in :func:`spectral_means`, so
+# every sum is the same sequence of IEEE operations on the same operands and has the same bits.
+
+
+@njit(cache=True, inline="always")
+def spectral_terms_row(terms: np.ndarray, n: int, x0: float, x1: float,
+                       basis: np.ndarray) -> None:
+    """Row ``n`` of the products (flat ``terms``, rows ``4·n_bins`` wide) for the window values
+    ``x0`` (e_θ) and ``x1`` (e_ω) at position n."""
+    n_bins = basis.shape[2]
+    row = terms[4 * n_bins * n:4 * n_bins * (n + 1)]
+    cos_n = basis[0, n]
+    sin_n = basis[1, n]
+    for j in range(n_bins):
+        row[j] = x0 * cos_n[j]
+        row[n_bins + j] = x1 * cos_n[j]
+        row[2 * n_bins + j] = x0 * sin_n[j]
+        row[3 * n_bins + j] = x1 * sin_n[j]
+
+
+@njit(cache=True, inline="always")
+def spectral_partial_sums(sums: np.ndarray, terms: np.ndarray, start: int, window: int,
+                          n_bins: int) -> None:
+    """Rows ``start``..``window − 1`` of the partial sums (flat ``sums``, same layout as
+    ``terms``): row n is row n − 1 (0.0 before row 0) plus the real products and minus the
+    imaginary ones of row n.  (Row views indexed from 0, so numba's index code is simple enough
+    for LLVM to vectorise the loops.)"""
+    width = 4 * n_bins
+    half = 2 * n_bins
+    for n in range(start, window):
+        real = sums[width * n:width * n + half]
+        imag = sums[width * n + half:width * (n + 1)]
+        real_terms = terms[width * n:width * n + half]
+        imag_terms = terms[width * n + half:width * (n + 1)]
+        if n == 0:
+            for j in range(half):
+                real[j] = 0.0 + real_terms[j]
+            for j in range(half):
+                imag[j] = 0.0 - imag_terms[j]
+        else:
+            real_prev = sums[width * (n - 1):width * (n - 1) + half]
+            imag_prev = sums[width * (n - 1) + half:width * n]
+            for j in range(half):
+                real[j] = real_prev[j] + real_terms[j]
+            for j in range(half):
+                imag[j] = imag_prev[j] - imag_terms[j]
+
+
+@njit(cache=True, inline="always")
+def spectral_means_of_sums(sums: np.ndarray, window: int,
+                           weight: np.ndarray) -> tuple[float, float]:
+    """(E_θ, E_ω) from the last row of the partial sums: :func:`spectral_means`'s band means."""
+    n_bins = weight.shape[0]
+    r = 4 * n_bins * (window - 1)
+    total0 = 0.0
+    total1 = 0.0
+    for j in range(n_bins):
+        re0 = sums[r + j]
+        re1 = sums[r + n_bins + j]
+        im0 = sums[r + 2 * n_bins + j]
+        im1 = sums[r + 3 * n_bins + j]
+        total0 += weight[j] * math.sqrt(re0 * re0 + im0 * im0)
+        total1 += weight[j] * math.sqrt(re1 * re1 + im1 * im1)
     return total0 / n_bins, total1 / n_bins
 
 

@@ -235,7 +235,8 @@ class PSM:
         self._lowpass = np.ascontiguousarray(np.hstack([self._sos, sosfilt_zi(self._sos)]))
         self._basis, self._weight = dft_basis(p.spectral_window,
                                               with_dc=p.spectral_band == "with_dc")
-        self._state_size = state_size(self._sos.shape[0], p.spectral_window)
+        self._state_size = state_size(self._sos.shape[0], p.spectral_window,
+                                      self._weight.shape[0])
         self._stream_setup = stream_setup(self._params, self._pmap, self._lowpass, self._basis,
                                           self._weight)
         self._stream_selectors = tuple(self._selectors)

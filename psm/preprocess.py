@@ -51,23 +51,27 @@ def lowpass_initial_state(sos: np.ndarray, x0: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def lowpass_step(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-    """One causal filter update of a 3-vector; ``zi`` (n_sections, 2, 3) is updated in place."""
+    """One causal filter update of a 3-vector; ``zi`` is the (n_sections, 2, 3) state flattened
+    (C order: ``zi[6·s + 3·k + axis]``), updated in place."""
     for axis in range(3):
         v = x[axis]
         for s in range(sos.shape[0]):
-            y = sos[s, 0] * v + zi[s, 0, axis]
-            zi[s, 0, axis] = sos[s, 1] * v - sos[s, 4] * y + zi[s, 1, axis]
-            zi[s, 1, axis] = sos[s, 2] * v - sos[s, 5] * y
+            z0 = 6 * s + axis
+            y = sos[s, 0] * v + zi[z0]
+            zi[z0] = sos[s, 1] * v - sos[s, 4] * y + zi[z0 + 3]
+            zi[z0 + 3] = sos[s, 2] * v - sos[s, 5] * y
             v = y
         out[axis] = v
 
 
 @njit(cache=True)
 def lowpass_causal_batch(sos: np.ndarray, zi: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """(N, 3) → (N, 3): :func:`lowpass_step` over every row (``zi`` updated in place)."""
+    """(N, 3) → (N, 3): :func:`lowpass_step` over every row (``zi`` (n_sections, 2, 3),
+    C-contiguous, updated in place)."""
     out = np.empty_like(x)
+    flat = zi.reshape(zi.size)
     for k in range(x.shape[0]):
-        lowpass_step(sos, zi, x[k], out[k])
+        lowpass_step(sos, flat, x[k], out[k])
     return out
 
 

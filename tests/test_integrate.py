@@ -21,6 +21,7 @@ from integrator_experiment import (
 )
 
 from psm.integrate import (
+    INTERVAL_WORK,
     IntegratorConfig,
     integrate_interval,
     interval_kernel,
@@ -202,7 +203,7 @@ def test_bit_identical_repeat_and_aliasing_allowed():
     opts = IntegratorConfig().as_array()
     p = model.as_array()
     interval_kernel(th, v, theta_m[0], dtheta_m[0], K, B, tau, 1 / 15, p, opts, th, v,
-                    *method_selectors(opts), *variant_selectors(p))
+                    np.empty(INTERVAL_WORK), *method_selectors(opts), *variant_selectors(p))
     np.testing.assert_array_equal(th, first[0])
     np.testing.assert_array_equal(v, first[1])
 
