@@ -152,9 +152,9 @@ def state_blocks(n_sections, window, n_bins):
 
     * the low-pass state, n_sections × 2 × 3 (C order, ``psm.preprocess.lowpass_step``);
     * the two error windows, e_θ then e_ω, N_w each (ring buffers, written at ``ring_index``);
-    * the spectral window's products and its partial sums, N_w rows of 4·n_bins each
-      (``psm.levels``, "The incremental form": functions of the windows, kept so that a sample
-      recomputes only the rows from the one it writes);
+    * the spectral window's products and its partial sums, each a real and an imaginary plane
+      of N_w × 2·n_bins (``psm.levels``, "The incremental form": functions of the windows,
+      kept so that a sample recomputes only the rows from the position it writes);
     * the work block, :data:`KERNEL_WORK` floats.
 
     Returns (lowpass, windows, terms, sums, work, length)."""

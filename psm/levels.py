@@ -82,73 +82,85 @@ def spectral_means(ring: np.ndarray, basis: np.ndarray, weight: np.ndarray) -> t
 
 # The incremental form.  Only one position of the ring changes per sample, and a sum in the
 # order n = 0, 1, ... is unchanged up to the position before it.  So the kernel keeps, per
-# window position n, the row of products (terms) and the row of the sums over positions 0..n
-# (partial sums), each row ``4·n_bins`` wide in the order [x0·cos | x1·cos | x0·sin | x1·sin]
-# (the bins inside each quarter), and after a write at position k recomputes the partial sums
-# from row k on: on average half the window instead of all of it, and additions only.  The
-# first half of a row is added, the second half subtracted, as in :func:`spectral_means`, so
-# every sum is the same sequence of IEEE operations on the same operands and has the same bits.
+# window position n, the products of the window values with the basis (terms) and the sums
+# over positions 0..n (partial sums), and after a write at position k recomputes the partial
+# sums from row k on: on average half the window instead of all of it, and additions and
+# subtractions only.  Each is two planes of N_w rows, 2·n_bins wide: the real plane
+# [x0·cos | x1·cos] and the imaginary plane [x0·sin | x1·sin] (bins in order inside each half).
+# A real partial sum is the previous one plus the term, an imaginary one the previous one minus
+# the term, from 0.0 before row 0: the operations of :func:`spectral_means`, on the same
+# operands in the same order, so the same bits (infinities included; the sign and payload of a
+# NaN are fixed neither by IEEE 754 nor by the compiler, in either form, and the kernel's errors
+# are finite).
 
 
 @njit(cache=True, inline="always")
 def spectral_terms_row(terms: np.ndarray, n: int, x0: float, x1: float,
                        basis: np.ndarray) -> None:
-    """Row ``n`` of the products (flat ``terms``, rows ``4·n_bins`` wide) for the window values
-    ``x0`` (e_θ) and ``x1`` (e_ω) at position n."""
+    """Row ``n`` of both planes of the products (flat ``terms``: the real plane, then the
+    imaginary one, each ``N_w × 2·n_bins``) for the window values ``x0`` (e_θ) and ``x1``
+    (e_ω) at position n."""
+    window = basis.shape[1]
     n_bins = basis.shape[2]
-    row = terms[4 * n_bins * n:4 * n_bins * (n + 1)]
+    half = 2 * n_bins
+    real = terms[half * n:half * (n + 1)]
+    imag = terms[half * (window + n):half * (window + n + 1)]
     cos_n = basis[0, n]
     sin_n = basis[1, n]
     for j in range(n_bins):
-        row[j] = x0 * cos_n[j]
-        row[n_bins + j] = x1 * cos_n[j]
-        row[2 * n_bins + j] = x0 * sin_n[j]
-        row[3 * n_bins + j] = x1 * sin_n[j]
+        real[j] = x0 * cos_n[j]
+        real[n_bins + j] = x1 * cos_n[j]
+        imag[j] = x0 * sin_n[j]
+        imag[n_bins + j] = x1 * sin_n[j]
 
 
 @njit(cache=True, inline="always")
 def spectral_partial_sums(sums: np.ndarray, terms: np.ndarray, start: int, window: int,
                           n_bins: int) -> None:
-    """Rows ``start``..``window − 1`` of the partial sums (flat ``sums``, same layout as
-    ``terms``): row n is row n − 1 (0.0 before row 0) plus the real products and minus the
-    imaginary ones of row n.  (Row views indexed from 0, so numba's index code is simple enough
-    for LLVM to vectorise the loops.)"""
-    width = 4 * n_bins
+    """Rows ``start``..``window − 1`` of both planes of the partial sums (flat ``sums``, the
+    layout of ``terms``): row n is row n − 1 (0.0 before row 0) plus the real products, minus
+    the imaginary ones, of row n.  Each plane's rows after the first are one loop over its flat
+    rows (each element one row after the one it adds to; views indexed from 0, so LLVM
+    vectorises it)."""
     half = 2 * n_bins
-    for n in range(start, window):
-        real = sums[width * n:width * n + half]
-        imag = sums[width * n + half:width * (n + 1)]
-        real_terms = terms[width * n:width * n + half]
-        imag_terms = terms[width * n + half:width * (n + 1)]
-        if n == 0:
-            for j in range(half):
-                real[j] = 0.0 + real_terms[j]
-            for j in range(half):
-                imag[j] = 0.0 - imag_terms[j]
+    for plane in range(2):
+        base = plane * half * window
+        lo = base + half * start
+        if start == 0:
+            if plane == 0:
+                for j in range(half):
+                    sums[base + j] = 0.0 + terms[base + j]
+            else:
+                for j in range(half):
+                    sums[base + j] = 0.0 - terms[base + j]
+            lo = base + half
+        hi = base + half * window
+        out = sums[lo:hi]
+        previous = sums[lo - half:hi - half]
+        added = terms[lo:hi]
+        if plane == 0:
+            for i in range(hi - lo):
+                out[i] = previous[i] + added[i]
         else:
-            real_prev = sums[width * (n - 1):width * (n - 1) + half]
-            imag_prev = sums[width * (n - 1) + half:width * n]
-            for j in range(half):
-                real[j] = real_prev[j] + real_terms[j]
-            for j in range(half):
-                imag[j] = imag_prev[j] - imag_terms[j]
+            for i in range(hi - lo):
+                out[i] = previous[i] - added[i]
 
 
 @njit(cache=True, inline="always")
 def spectral_means_of_sums(sums: np.ndarray, window: int,
                            weight: np.ndarray) -> tuple[float, float]:
-    """(E_θ, E_ω) from the last row of the partial sums: :func:`spectral_means`'s band means."""
+    """(E_θ, E_ω) from the last rows of the partial sums: :func:`spectral_means`'s band
+    means."""
     n_bins = weight.shape[0]
-    r = 4 * n_bins * (window - 1)
+    half = 2 * n_bins
+    real = sums[half * (window - 1):half * window]
+    imag = sums[half * (2 * window - 1):half * 2 * window]
     total0 = 0.0
     total1 = 0.0
     for j in range(n_bins):
-        re0 = sums[r + j]
-        re1 = sums[r + n_bins + j]
-        im0 = sums[r + 2 * n_bins + j]
-        im1 = sums[r + 3 * n_bins + j]
-        total0 += weight[j] * math.sqrt(re0 * re0 + im0 * im0)
-        total1 += weight[j] * math.sqrt(re1 * re1 + im1 * im1)
+        total0 += weight[j] * math.sqrt(real[j] * real[j] + imag[j] * imag[j])
+        total1 += weight[j] * math.sqrt(real[n_bins + j] * real[n_bins + j]
+                                        + imag[n_bins + j] * imag[n_bins + j])
     return total0 / n_bins, total1 / n_bins
 
 

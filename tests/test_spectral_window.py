@@ -26,11 +26,12 @@ def _bits(x: float) -> int:
 
 
 def _awkward_values(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Errors with the values where a different order of operations would show: ±0.0, a
-    subnormal, large and tiny magnitudes, repeated values."""
+    """Errors with the values where a different order or form of the operations would show:
+    ±0.0, a subnormal, large and tiny magnitudes, repeated values, ±inf (the kernel's errors
+    are finite; no NaN, whose sign and payload neither IEEE 754 nor LLVM fixes)."""
     values = rng.normal(0.0, 0.05, n)
-    special = np.array([0.0, -0.0, 5e-324, 1e-300, 1e6, 3.0, 3.0, -0.0])
-    picks = rng.random(n) < 0.2
+    special = np.array([0.0, -0.0, 5e-324, 1e-300, 1e6, 3.0, 3.0, -0.0, np.inf, -np.inf])
+    picks = rng.random(n) < 0.1
     values[picks] = rng.choice(special, int(picks.sum()))
     return values
 
