@@ -575,6 +575,31 @@ def psm_batch_line(m: Measurements) -> Line:
                 f"{m.psm_batch_s / m.physics_s:.3f}x physics; target 1,000,000")
 
 
+def psm_one_substep_line(m: Measurements) -> Line:
+    """``PSM.run`` with the pendulum integrated in one ROS2 substep per interval instead of the
+    default schedule (about five): not the same outputs, so not a speed-up of the PSM; it shows
+    how much of the batch time the integrator schedule decides (docs/performance.md, "Batch:
+    the floor")."""
+    from psm import PSM
+    from psm.integrate import IntegratorConfig
+
+    longest = m.psm.params.max_interval_s  # s: a longer interval is a gap, which resets
+    one = IntegratorConfig(first_substep_s=longest, substep_growth=1.0, max_substep_s=longest)
+    psm = PSM(rate_hz=m.psm.rate_hz, params=m.psm.params, orientation=m.psm.orientation_config,
+              integrator=one)
+    frame = m.recording.frame
+    theirs = psm.run(frame)
+    seconds = m.best(lambda: psm.run(frame))
+    ours = m.psm.run(frame)
+    moved = float(np.max(np.abs(theirs["theta_psm_y"].to_numpy() - ours["theta_psm_y"].to_numpy())))
+    same = float(np.mean((theirs["level_theta"] == ours["level_theta"]).to_numpy()
+                         & (theirs["level_omega"] == ours["level_omega"]).to_numpy()))
+    return Line("PSM batch, one ROS2 substep an interval", f"{m.n_samples / seconds:,.0f} samples/s",
+                f"{seconds / m.psm_batch_s:.2f}x PSM.run",
+                f"other outputs: pendulum pitch moves by up to {moved:.1e} rad, levels the same "
+                f"in {same:.2%} of samples; not a target, the integrator's share")
+
+
 def psm_kernel_line(m: Measurements) -> Line:
     """The compiled kernel alone over the recording, the orientation filter's output given."""
     from psm.io import recording_arrays
@@ -725,7 +750,7 @@ def cold_start(m: Measurements) -> Line:
 
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
-    psm_batch_line, psm_kernel_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
+    psm_batch_line, psm_kernel_line, psm_one_substep_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
     env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers,
     benchmark_against_physics, benchmark_dask,
     worker_memory, streaming_memory, process_memory,

@@ -88,6 +88,17 @@ def test_one_measured_line_runs(recording):
     assert line.value.endswith("samples/s") and line.ratio.endswith("x PSM.run")
 
 
+def test_one_substep_line_runs_another_integrator_schedule(recording):
+    """The integrator's share: PSM.run with one ROS2 substep an interval, against the default."""
+    m = speed.Measurements(participant="p1", speed="fast", repeats=1)
+    m.__dict__["recording"] = recording
+    m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
+    line = speed.psm_one_substep_line(m)
+    assert line.value.endswith("samples/s") and line.ratio.endswith("x PSM.run")
+    moved = float(line.note.split("up to ")[1].split(" rad")[0])
+    assert 0.0 < moved < 1e-2  # other outputs, close to the default's
+
+
 def test_simulated_physics_counts_clean_trials_whole_and_perturbed_ones_from_the_first_stumble():
     from scenarios.evaluation import EventResult, TrialScore
 
