@@ -7,8 +7,9 @@ The kernel works on flat float64 arrays whose layouts are named once here (``psm
   integrator (``psm.integrate.INTEGRATOR_SLOTS``) blocks (:func:`kernel_params` packs it by name);
 * :data:`STATE` what changes from sample to sample: Algorithm 1's history, the error window's
   write index and fill count, R(t0) a_g, the pendulum state; then the blocks of
-  :func:`state_blocks`: the low-pass state, the two error windows, the spectral window's products
-  and partial sums (``psm.levels``, "The incremental form"), and the work space of one sample;
+  :func:`state_blocks`: the low-pass state, the error window (the products of its values with
+  the DFT basis and their partial sums, ``psm.levels``, "The incremental form"), and the work
+  space of one sample;
 * :data:`OUT` one output row, the columns :data:`COLUMNS`.
 
 ``psm.model.PSM`` calls :func:`psm_step_kernel` per sample (streaming) or :func:`psm_run_kernel`
@@ -151,19 +152,18 @@ def state_blocks(n_sections, window, n_bins):
     """Offsets in the state vector of its blocks, in this order, and its length:
 
     * the low-pass state, n_sections × 2 × 3 (C order, ``psm.preprocess.lowpass_step``);
-    * the two error windows, e_θ then e_ω, N_w each (ring buffers, written at ``ring_index``);
-    * the spectral window's products and its partial sums, each a real and an imaginary plane
-      of N_w × 2·n_bins (``psm.levels``, "The incremental form": functions of the windows,
-      kept so that a sample recomputes only the rows from the position it writes);
+    * the error window of e_θ and e_ω as the products of its values with the DFT basis and
+      their partial sums, each a real and an imaginary plane of N_w × 2·n_bins (``psm.levels``,
+      "The incremental form"; a ring buffer written at ``ring_index``, position by position, so
+      a sample recomputes only the partial sums from the position it writes);
     * the work block, :data:`KERNEL_WORK` floats.
 
-    Returns (lowpass, windows, terms, sums, work, length)."""
+    Returns (lowpass, terms, sums, work, length)."""
     lowpass = STATE.blocks
-    windows = lowpass + 6 * n_sections
-    terms = windows + 2 * window
+    terms = lowpass + 6 * n_sections
     sums = terms + 4 * n_bins * window
     work = sums + 4 * n_bins * window
-    return lowpass, windows, terms, sums, work, work + KERNEL_WORK
+    return lowpass, terms, sums, work, work + KERNEL_WORK
 
 
 def state_size(n_sections: int, window: int, n_bins: int) -> int:
@@ -198,9 +198,8 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
     sos = lowpass[:, 0:6]
     n_w = dft_basis.shape[1]
     n_bins = dft_weight.shape[0]
-    z0, r0, terms0, sums0, w0, size = state_blocks(n_sections, n_w, n_bins)
-    zi = state[z0:r0]
-    ring = state[r0:terms0]
+    z0, terms0, sums0, w0, size = state_blocks(n_sections, n_w, n_bins)
+    zi = state[z0:terms0]
     terms = state[terms0:sums0]
     sums = state[sums0:w0]
     a_g = state[STATE.a_g_x:STATE.a_g_x + 3]
@@ -347,16 +346,12 @@ def psm_step_kernel(q, rate, acc, dt, reset, params, pmap, lowpass, dft_basis, d
         e_th, e_w = tracking_errors(theta, th_m, dtheta, dth_m, c[P.error_scale])
     if reset > 0:
         for k in range(n_w):
-            ring[k] = e_th
-            ring[n_w + k] = e_w
             spectral_terms_row(terms, k, e_th, e_w, dft_basis)
         first_changed = 0
         state[STATE.ring_index] = 0.0
         state[STATE.ring_count] = 0.0
     else:
         idx = int(state[STATE.ring_index])
-        ring[idx] = e_th
-        ring[n_w + idx] = e_w
         spectral_terms_row(terms, idx, e_th, e_w, dft_basis)
         first_changed = idx
         state[STATE.ring_index] = float((idx + 1) % n_w)

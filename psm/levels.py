@@ -14,9 +14,11 @@ thefrequencytransformfourier and Safetyformulationcase).
   change under a circular shift, so the ring buffer is transformed in place, without reordering.
 * S_f: ``high`` if E ≤ ε_e,m, ``medium`` if ε_e,m < E ≤ ε_e,c, ``low`` above (codes 0, 1, 2).
 
-The window state is a ring buffer (2, N_w) plus a write index and a fill count, held by the
-caller; after a reset the buffer is filled with the first error value, so E starts at 0 and the
-``warmup`` flag stays set until N_w new samples have arrived.
+The window is a ring buffer of N_w positions per error plus a write index and a fill count,
+held by the caller; after a reset every position holds the first error value, so E starts at 0
+and the ``warmup`` flag stays set until N_w new samples have arrived.  The kernel keeps the
+window as the products of its values with the DFT basis and their partial sums ("The
+incremental form" below); :func:`spectral_means` is the definition from the values.
 """
 
 from __future__ import annotations

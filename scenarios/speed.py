@@ -594,7 +594,8 @@ def psm_one_substep_line(m: Measurements) -> Line:
     moved = float(np.max(np.abs(theirs["theta_psm_y"].to_numpy() - ours["theta_psm_y"].to_numpy())))
     same = float(np.mean((theirs["level_theta"] == ours["level_theta"]).to_numpy()
                          & (theirs["level_omega"] == ours["level_omega"]).to_numpy()))
-    return Line("PSM batch, one ROS2 substep an interval", f"{m.n_samples / seconds:,.0f} samples/s",
+    return Line("PSM batch, one ROS2 substep an interval",
+                f"{m.n_samples / seconds:,.0f} samples/s",
                 f"{seconds / m.psm_batch_s:.2f}x PSM.run",
                 f"other outputs: pendulum pitch moves by up to {moved:.1e} rad, levels the same "
                 f"in {same:.2%} of samples; not a target, the integrator's share")
@@ -750,8 +751,8 @@ def cold_start(m: Measurements) -> Line:
 
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
-    psm_batch_line, psm_kernel_line, psm_one_substep_line, end_to_end_clean, end_to_end_perturbed, env_psm_off,
-    env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers,
+    psm_batch_line, psm_kernel_line, psm_one_substep_line, end_to_end_clean, end_to_end_perturbed,
+    env_psm_off, env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers,
     benchmark_against_physics, benchmark_dask,
     worker_memory, streaming_memory, process_memory,
 )
