@@ -314,6 +314,41 @@ def interval_kernel(th0, v0, th_m, v_m, gain_k, gain_b, tau, dt, p, opts, th_out
     return clamped
 
 
+@njit(cache=True)
+def interval_series_kernel(theta_m, dtheta_m, gain_k, gain_b, tau, dts, restarts, p, opts,
+                           theta_out, dtheta_out, kb_euler, rk4, zyx, paper):
+    """The pendulum alone over a series of intervals, each with its own held inputs: the
+    kernel's Algorithm 1 line 12 without the rest of the PSM.
+
+    Row ``k`` of ``theta_m`` [rad], ``dtheta_m`` [rad/s], ``gain_k`` [N·m/rad], ``gain_b``
+    [N·m·s/rad], ``tau`` [N·m] (each (N, 3)) and ``dts`` [s] (N,) are the inputs held over
+    interval k; where ``restarts[k]`` is non-zero the pendulum starts afresh at
+    ``(theta_m[k], dtheta_m[k])`` instead (as the PSM does at its first sample and after a gap).
+    The state after row k goes to row k of ``theta_out``, ``dtheta_out`` (N, 3).  ``p``,
+    ``opts`` and the selectors as :func:`interval_kernel`.  Returns the number of intervals in
+    which the middle angle was clamped.
+
+    Given the columns a PSM run reports (θ_m, θ̇_m, k̂_s, b̂_s, τ̂; ``K̂ = K_c + k̂_s``), it
+    gives that run's pendulum state bit for bit (``tests/test_integrate.py``): the speed report
+    times it as the floor of the batch PSM (docs/performance.md, "Batch: the floor")."""
+    theta = np.empty(3)
+    dtheta = np.empty(3)
+    work = np.empty(INTERVAL_WORK)
+    clamped = 0
+    for k in range(dts.shape[0]):
+        if restarts[k] != 0:
+            for i in range(3):
+                theta[i] = theta_m[k, i]
+                dtheta[i] = dtheta_m[k, i]
+        elif interval_kernel(theta, dtheta, theta_m[k], dtheta_m[k], gain_k[k], gain_b[k], tau[k],
+                             dts[k], p, opts, theta, dtheta, work, kb_euler, rk4, zyx, paper):
+            clamped += 1
+        for i in range(3):
+            theta_out[k, i] = theta[i]
+            dtheta_out[k, i] = dtheta[i]
+    return clamped
+
+
 # --------------------------------------------------------------------------------------------
 # Python entry points.
 

@@ -409,6 +409,18 @@ def psm_run_kernel(quats, rates, acc, dts, resets, params, pmap, lowpass, dft_ba
                         moment, zyx, paper)
 
 
+def pendulum_block(params: np.ndarray) -> np.ndarray:
+    """The pendulum's fields of the parameter vector ``params`` (``PendulumModel.as_array()``),
+    a view."""
+    return params[_PEND0:_PEND1]
+
+
+def integrator_block(params: np.ndarray) -> np.ndarray:
+    """The integrator's fields of the parameter vector ``params``
+    (``IntegratorConfig.as_array()``), a view."""
+    return params[_INTEG0:_INTEG1]
+
+
 class CodeSelectors(NamedTuple):
     """The last arguments of :func:`psm_step_kernel` and :func:`psm_run_kernel`: True where a
     set-up uses that code, None where not (the option codes of the same name in :data:`PARAMS`
@@ -430,13 +442,13 @@ def code_selectors(params: np.ndarray) -> CodeSelectors:
     set-up compiles its own integrator, error metric, safe-node rule, torque reading, Euler
     sequence and pendulum form only, the default one none of the others (docs/performance.md,
     "Cold start")."""
-    kb_euler, rk4 = method_selectors(params[_INTEG0:_INTEG1])
+    kb_euler, rk4 = method_selectors(integrator_block(params))
 
     def chosen(field: str) -> bool | None:
         return True if params[getattr(PARAMS, field)] == 1.0 else None
 
     zyx = True if params[PARAMS.sequence] == SEQUENCE_CODES["zyx"] else None
-    pendulum_zyx, paper = variant_selectors(params[_PEND0:_PEND1])
+    pendulum_zyx, paper = variant_selectors(pendulum_block(params))
     if pendulum_zyx != zyx:
         raise ValueError("kernel parameters: the pendulum's Euler sequence differs from the "
                          "PSM's")

@@ -85,10 +85,16 @@ class Line:
 
 
 def best_of(repeats: int, fn: Callable[[], object]) -> float:
-    """Shortest wall-clock time (s) of ``repeats`` calls of ``fn`` (less noise from other load)."""
+    """Shortest wall-clock time (s) of ``repeats`` calls of ``fn`` in a row (less noise from
+    other load), after one garbage collection before the first.
+
+    Not one before each call: a full collection walks every object of this process (about
+    200,000 after the imports), which leaves the CPU's caches cold for the call that follows.
+    That cost a call of ``PSM.run`` (3292 samples, 5 ms) about 15 %, its recording checks and
+    output frame 2.5-3x, and is no part of the code timed (docs/performance.md, "Measuring")."""
     best = float("inf")
+    gc.collect()
     for _ in range(repeats):
-        gc.collect()
         t0 = time.perf_counter()
         fn()
         best = min(best, time.perf_counter() - t0)
@@ -433,6 +439,48 @@ class Measurements:
     def psm_batch_s(self) -> float:
         return self.best(lambda: self.psm.run(self.recording.frame))
 
+    @cached_property
+    def psm_kernel_s(self) -> float:
+        """s of the compiled kernel alone over the recording (``psm_run_kernel``), the
+        orientation filter's output given."""
+        from psm.io import recording_arrays
+        from psm.kernel import N_OUT, psm_run_kernel
+
+        psm = self.psm
+        arrays = recording_arrays(self.recording.frame)
+        n = len(arrays.t)
+        dts = np.concatenate([[1.0 / psm.rate_hz], np.diff(arrays.t)])
+        resets = np.zeros(n, dtype=np.int64)
+        resets[0] = 1
+        psm.reset()
+        quats, rates = psm._orientation.batch(arrays.gyr, arrays.acc, arrays.mag, dts)
+        out = np.empty((n, N_OUT))
+
+        def run() -> None:
+            psm.reset()
+            psm_run_kernel(quats, rates, arrays.acc, dts, resets, psm._params, psm._pmap,
+                           psm._lowpass, psm._basis, psm._weight, psm.state.vector, out,
+                           *psm._selectors)
+
+        return self.best(run)
+
+    @cached_property
+    def psm_pendulum_s(self) -> float:
+        """s of the PSM's pendulum alone over the recording: the run's interval integrations
+        replayed from its reported inputs (``psm.pendulum_replay``), checked bit for bit against
+        the run's pendulum state before it is timed."""
+        from psm.pendulum_replay import pendulum_series, replay_pendulum
+
+        outputs = self.psm.run(self.recording.frame)
+        series = pendulum_series(self.psm, outputs)
+        theta, dtheta = replay_pendulum(self.psm, series)
+        state = outputs[[f"{v}_{a}" for v in ("theta_psm", "dtheta_psm") for a in "xyz"]]
+        if not np.array_equal(np.hstack([theta, dtheta]).view(np.uint64),
+                              state.to_numpy(dtype=np.float64).view(np.uint64)):
+            raise RuntimeError("the replayed pendulum differs from the PSM's: its time would "
+                               "not be the PSM's pendulum's")
+        return self.best(lambda: replay_pendulum(self.psm, series))
+
     @property
     def n_samples(self) -> int:
         return len(self.recording.frame)
@@ -603,29 +651,28 @@ def psm_one_substep_line(m: Measurements) -> Line:
 
 def psm_kernel_line(m: Measurements) -> Line:
     """The compiled kernel alone over the recording, the orientation filter's output given."""
-    from psm.io import recording_arrays
-    from psm.kernel import N_OUT, psm_run_kernel
-
-    psm = m.psm
-    arrays = recording_arrays(m.recording.frame)
-    n = len(arrays.t)
-    dts = np.concatenate([[1.0 / psm.rate_hz], np.diff(arrays.t)])
-    resets = np.zeros(n, dtype=np.int64)
-    resets[0] = 1
-    psm.reset()
-    quats, rates = psm._orientation.batch(arrays.gyr, arrays.acc, arrays.mag, dts)
-    out = np.empty((n, N_OUT))
-
-    def run() -> None:
-        psm.reset()
-        psm_run_kernel(quats, rates, arrays.acc, dts, resets, psm._params, psm._pmap,
-                       psm._lowpass, psm._basis, psm._weight, psm.state.vector, out,
-                       *psm._selectors)
-
-    seconds = m.best(run)
-    return Line("PSM compiled kernel alone", f"{n / seconds:,.0f} samples/s",
+    seconds = m.psm_kernel_s
+    return Line("PSM compiled kernel alone", f"{m.n_samples / seconds:,.0f} samples/s",
                 f"{seconds / m.psm_batch_s:.2f}x PSM.run",
-                f"{1e9 * seconds / n:,.0f} ns a sample; the rest of PSM.run: VQF, checks, frame")
+                f"{1e9 * seconds / m.n_samples:,.0f} ns a sample; the rest of PSM.run: VQF, "
+                "checks, frame")
+
+
+def psm_floor_line(m: Measurements) -> Line:
+    """What a batch PSM of this algorithm costs at least on one core: its pendulum alone
+    (``psm.pendulum_replay``: the interval integrations of the PSM's run, bit for bit, with
+    nothing else) plus the orientation filter alone (VQF's ``updateBatch``), the two parts
+    that nothing else in the PSM can run beside (docs/performance.md, "Batch: the floor")."""
+    pendulum, vqf = m.psm_pendulum_s, m.vqf_s[0]
+    floor = pendulum + vqf
+    n = m.n_samples
+    room = 1e3 - 1e9 * floor / n  # ns a sample left for the rest at 1,000,000 samples/s
+    rest = 1e9 * (m.psm_batch_s - floor) / n
+    return Line("PSM batch floor: pendulum + VQF alone", f"{n / floor:,.0f} samples/s",
+                f"{floor / m.psm_batch_s:.2f}x PSM.run",
+                f"pendulum {1e9 * pendulum / n:,.0f} ns + VQF.updateBatch {1e9 * vqf / n:,.0f} ns "
+                f"a sample; the rest of PSM.run takes {rest:,.0f} ns, 1,000,000 samples/s would "
+                f"leave it {room:,.0f} ns")
 
 
 def end_to_end_clean(m: Measurements) -> Line:
@@ -751,10 +798,10 @@ def cold_start(m: Measurements) -> Line:
 
 LINES: tuple[Callable[[Measurements], Line], ...] = (
     raw_c_loop, raw_replay, simulation_clean, simulation_perturbed, sensor, psm_streaming_line,
-    psm_batch_line, psm_kernel_line, psm_one_substep_line, end_to_end_clean, end_to_end_perturbed,
-    env_psm_off, env_psm_on, env_random_action, benchmark_one_worker, benchmark_two_workers,
-    benchmark_against_physics, benchmark_dask,
-    worker_memory, streaming_memory, process_memory,
+    psm_batch_line, psm_kernel_line, psm_floor_line, psm_one_substep_line, end_to_end_clean,
+    end_to_end_perturbed, env_psm_off, env_psm_on, env_random_action, benchmark_one_worker,
+    benchmark_two_workers, benchmark_against_physics, benchmark_dask, worker_memory,
+    streaming_memory, process_memory,
 )
 """Every line's function, in report order (the progress bar shows the function's name)."""
 COLD_LINES: tuple[Callable[[Measurements], Line], ...] = (cold_start,)

@@ -52,8 +52,8 @@ def test_the_report_has_every_issue_figure():
     assert len(set(names)) == len(names)
     assert set(names) >= {"raw_c_loop", "raw_replay", "simulation_clean", "simulation_perturbed",
                           "sensor", "psm_streaming_line", "psm_batch_line", "psm_kernel_line",
-                          "end_to_end_clean", "end_to_end_perturbed", "env_psm_off",
-                          "env_psm_on", "env_random_action", "benchmark_one_worker",
+                          "psm_floor_line", "end_to_end_clean", "end_to_end_perturbed",
+                          "env_psm_off", "env_psm_on", "env_random_action", "benchmark_one_worker",
                           "benchmark_two_workers", "benchmark_against_physics",
                           "benchmark_dask", "worker_memory",
                           "streaming_memory", "process_memory"}
@@ -86,6 +86,19 @@ def test_one_measured_line_runs(recording):
     m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
     line = speed.psm_kernel_line(m)
     assert line.value.endswith("samples/s") and line.ratio.endswith("x PSM.run")
+
+
+def test_floor_line_adds_the_pendulum_alone_to_vqf_alone(recording):
+    """The floor line's parts are measured (the replayed pendulum checked against the run) and
+    its figures are the sum of them."""
+    m = speed.Measurements(participant="p1", speed="fast", repeats=1)
+    m.__dict__["recording"] = recording
+    m.__dict__["psm_batch_s"] = speed.best_of(1, lambda: m.psm.run(recording.frame))
+    line = speed.psm_floor_line(m)
+    floor = m.psm_pendulum_s + m.vqf_s[0]
+    assert line.value == f"{m.n_samples / floor:,.0f} samples/s"
+    assert 0.0 < m.psm_pendulum_s and line.ratio.endswith("x PSM.run")
+    assert line.note.startswith(f"pendulum {1e9 * m.psm_pendulum_s / m.n_samples:,.0f} ns + ")
 
 
 def test_one_substep_line_runs_another_integrator_schedule(recording):
