@@ -329,8 +329,8 @@ def interval_series_kernel(theta_m, dtheta_m, gain_k, gain_b, tau, dts, restarts
     which the middle angle was clamped.
 
     Given the columns a PSM run reports (θ_m, θ̇_m, k̂_s, b̂_s, τ̂; ``K̂ = K_c + k̂_s``), it
-    gives that run's pendulum state bit for bit (``tests/test_pendulum_replay.py``): the speed report
-    times it as the floor of the batch PSM (docs/performance.md, "Batch: the floor")."""
+    gives that run's pendulum state bit for bit (``tests/test_pendulum_replay.py``): the speed
+    report times it as the floor of the batch PSM (docs/performance.md, "Batch: the floor")."""
     theta = np.empty(3)
     dtheta = np.empty(3)
     work = np.empty(INTERVAL_WORK)
