@@ -354,10 +354,22 @@ class PSM:
         """(stop − start, N_OUT) kernel outputs of the validated ``arrays``' rows [start, stop),
         continuing from the current state (a fresh one: the first row starts the PSM)."""
         t = arrays.t[start:stop]
+        if t.shape[0] == 0:
+            return np.empty((0, N_OUT))
+        inputs = self._kernel_inputs(arrays, start, stop)
+        out = np.empty((t.shape[0], N_OUT))
+        with _numerical_failure_as_error(None):
+            self._run_kernel(inputs, out)
+        self.state.t_prev = float(t[-1])
+        return out
+
+    def _kernel_inputs(self, arrays, start: int, stop: int) -> tuple[np.ndarray, ...]:
+        """The per-sample arguments of ``psm_run_kernel`` for the validated ``arrays``' rows
+        [start, stop) (at least one), after the current state: (quaternions, bias-free rates,
+        accelerations, dt s, reset codes). Runs the orientation filter over those rows."""
+        t = arrays.t[start:stop]
         t_prev = self.state.t_prev
         n = t.shape[0]
-        if n == 0:
-            return np.empty((0, N_OUT))
         dts = np.empty(n)
         dts[0] = 1.0 / self.rate_hz if t_prev is None else t[0] - t_prev
         if not dts[0] > 0.0:
@@ -375,14 +387,13 @@ class PSM:
             bounds = [*np.flatnonzero(resets > 0), n]
             for a, b in itertools.pairwise(bounds):
                 acc[a:b] = lowpass_zero_phase(self._sos, raw[a:b])
-        st = self.state
-        out = np.empty((n, N_OUT))
-        with _numerical_failure_as_error(None):
-            psm_run_kernel(quats, rates, np.ascontiguousarray(acc), dts, resets, self._params,
-                           self._pmap, self._lowpass, self._basis, self._weight, st.vector, out,
-                           *self._selectors)
-        st.t_prev = float(t[-1])
-        return out
+        return quats, rates, np.ascontiguousarray(acc), dts, resets
+
+    def _run_kernel(self, inputs: tuple[np.ndarray, ...], out: np.ndarray) -> None:
+        """``psm_run_kernel`` over :meth:`_kernel_inputs`' ``inputs`` from the current kernel
+        state (updated in place), into ``out`` (N, N_OUT)."""
+        psm_run_kernel(*inputs, self._params, self._pmap, self._lowpass, self._basis,
+                       self._weight, self.state.vector, out, *self._selectors)
 
     def _checkpoint(self) -> tuple:
         """The whole state (the kernel's, the last time, the orientation filter's)."""

@@ -56,6 +56,12 @@ def pendulum_series(psm, outputs: pd.DataFrame) -> PendulumSeries:
                           _block(outputs, "tau_hat"), dts, restarts)
 
 
+def reported_pendulum(outputs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """``(theta [rad], dtheta [rad/s])``, each (N, 3): the pendulum state a run reports
+    (``theta_psm_*``, ``dtheta_psm_*``), what :func:`replay_pendulum` gives again."""
+    return _block(outputs, "theta_psm"), _block(outputs, "dtheta_psm")
+
+
 def replay_pendulum(psm, series: PendulumSeries) -> tuple[np.ndarray, np.ndarray]:
     """``(theta [rad], dtheta [rad/s])``, each (N, 3): ``psm``'s pendulum over ``series``
     (``psm``'s pendulum model, integrator and code selectors)."""

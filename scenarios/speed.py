@@ -444,23 +444,17 @@ class Measurements:
         """s of the compiled kernel alone over the recording (``psm_run_kernel``), the
         orientation filter's output given."""
         from psm.io import recording_arrays
-        from psm.kernel import N_OUT, psm_run_kernel
+        from psm.kernel import N_OUT
 
         psm = self.psm
         arrays = recording_arrays(self.recording.frame)
-        n = len(arrays.t)
-        dts = np.concatenate([[1.0 / psm.rate_hz], np.diff(arrays.t)])
-        resets = np.zeros(n, dtype=np.int64)
-        resets[0] = 1
         psm.reset()
-        quats, rates = psm._orientation.batch(arrays.gyr, arrays.acc, arrays.mag, dts)
-        out = np.empty((n, N_OUT))
+        inputs = psm._kernel_inputs(arrays, 0, len(arrays.t))  # as PSM.run passes them
+        out = np.empty((len(arrays.t), N_OUT))
 
         def run() -> None:
             psm.reset()
-            psm_run_kernel(quats, rates, arrays.acc, dts, resets, psm._params, psm._pmap,
-                           psm._lowpass, psm._basis, psm._weight, psm.state.vector, out,
-                           *psm._selectors)
+            psm._run_kernel(inputs, out)
 
         return self.best(run)
 
@@ -469,14 +463,13 @@ class Measurements:
         """s of the PSM's pendulum alone over the recording: the run's interval integrations
         replayed from its reported inputs (``psm.pendulum_replay``), checked bit for bit against
         the run's pendulum state before it is timed."""
-        from psm.pendulum_replay import pendulum_series, replay_pendulum
+        from psm.pendulum_replay import pendulum_series, replay_pendulum, reported_pendulum
 
         outputs = self.psm.run(self.recording.frame)
         series = pendulum_series(self.psm, outputs)
-        theta, dtheta = replay_pendulum(self.psm, series)
-        state = outputs[[f"{v}_{a}" for v in ("theta_psm", "dtheta_psm") for a in "xyz"]]
-        if not np.array_equal(np.hstack([theta, dtheta]).view(np.uint64),
-                              state.to_numpy(dtype=np.float64).view(np.uint64)):
+        replayed = np.hstack(replay_pendulum(self.psm, series))
+        if not np.array_equal(replayed.view(np.uint64),
+                              np.hstack(reported_pendulum(outputs)).view(np.uint64)):
             raise RuntimeError("the replayed pendulum differs from the PSM's: its time would "
                                "not be the PSM's pendulum's")
         return self.best(lambda: replay_pendulum(self.psm, series))
